@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
-# On the GPU machine: train (or resume) the small SewingGPT for MINUTES, copy the results to $OUT.
+# On the GPU machine (run detached by session_start.sh): the small SewingGPT in two resumable chunks
+# of MINUTES each under one cosine schedule; the model folder is written at the end of each chunk.
 #   bash infra/gpu/train_sewinggpt.sh TOKENS_DIR MINUTES
-set -euo pipefail
-TOK=$1; MIN=${2:-8}; RUN=/root/run
-export PYTHONUNBUFFERED=1 HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1
-RESUME=""; [ -d "$RUN/resume" ] && RESUME="--resume"
-python -m dresscode.sewinggpt.train "$TOK" --out "$RUN" --preset small --minutes "$MIN" --device cuda \
-  --text-encoder minilm:/root/carry/minilm $RESUME 2>&1 | tail -40
-mkdir -p "$OUT/model"
-cp "$RUN"/model/* "$OUT/model/"
-cp "$RUN"/loss.png "$RUN"/metrics.parquet "$RUN"/summary.json "$OUT/" 2>/dev/null || true
+set -uo pipefail
+TOK=$1; MIN=${2:-5}; RUN=/root/run
+export PYTHONPATH=/root/site:/root/repo PYTHONUNBUFFERED=1 HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1
+TOTAL=$(python3 -c "print(2 * $MIN)")
+ARGS=(--out "$RUN" --preset small --device cuda --text-encoder minilm:/root/carry/minilm16 --batch-size 64 --workers 6
+      --minutes "$MIN" --total-minutes "$TOTAL")
+python3 -m dresscode.sewinggpt.train "$TOK" "${ARGS[@]}" && \
+python3 -m dresscode.sewinggpt.train "$TOK" "${ARGS[@]}" --resume
+echo "exit $?" > /root/logs/sewinggpt.done

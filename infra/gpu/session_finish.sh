@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# GPU session, last call: the training jobs finished (session_wait.sh), run the GPU benchmarks and the held-out
+# evaluation, and pack the models (files under 16 MB) and reports into $OUT.
+set -uo pipefail
+bash infra/gpu/session_wait.sh 120
+export PYTHONPATH=/root/site:/root/repo PYTHONUNBUFFERED=1 HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1
+cd /root/repo; mkdir -p /root/bench
+nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee /root/bench/card.txt
+python3 -m benchmarks.train --preset small paper --batch 64 --json /root/bench/train.json 2>&1 | tail -8
+python3 -m benchmarks.sample --model /root/run/model --devices cuda --cuda-batch 256 --json /root/bench/sample.json 2>&1 | tail -12
+python3 -m dresscode.evaluate.sewinggpt_eval /root/run/model --tokens /root/carry/tokens --out /root/bench/eval --device cuda --batch 256 2>&1 | tail -30
+python3 -m benchmarks.texture --model /root/texrun --devices cuda --text-cache /root/carry/texcache/captions.safetensors --json /root/bench/texture.json 2>&1 | tail -6
+cp /root/logs/*.log /root/bench/
+tar -C /root/run -cf $OUT/sewinggpt.tar model loss.png metrics.parquet summary.json
+tar -C /root/texrun -cf $OUT/texture_unet.tar unet.safetensors
+tar -C /root/texrun --exclude ./train_state --exclude ./unet.safetensors -cf $OUT/texture_rest.tar .
+tar -C /root/bench -cf $OUT/bench.tar .
+ls -la $OUT
