@@ -32,6 +32,7 @@ def atomic_path(path: str | os.PathLike, *, durable: bool = True) -> Iterator[Pa
     tmp_path = Path(tmp)
     try:
         yield tmp_path
+        os.chmod(tmp_path, 0o666 & ~_UMASK)  # again: some writers (safetensors) replace the temp file
         if durable:
             with open(tmp_path, "rb+") as fh:
                 os.fsync(fh.fileno())

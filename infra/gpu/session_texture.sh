@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
-# GPU session, call 2: the texture trainer's caption states, then texture training, detached.
-#   bash infra/gpu/session_texture.sh MINUTES
+# GPU session, call 2: the texture trainer's caption states, then texture training, detached; the
+# carried wheel pieces (STASH_DIR...) are kept outside the checkout for draping.
+#   bash infra/gpu/session_texture.sh MINUTES [STASH_DIR...]
 set -euo pipefail
+MIN=${1:-7}; shift || true
+for d in "$@"; do cp -r "$d"/. /root/stash/; done
 cp -r .carry/texcache /root/carry/
 cd /root/repo
-setsid nohup bash infra/gpu/train_texture.sh "${1:-7}" > /root/logs/texture.log 2>&1 < /dev/null &
+setsid nohup bash infra/gpu/train_texture.sh "$MIN" > /root/logs/texture.log 2>&1 < /dev/null &
 sleep 30
 for f in /root/logs/*.log; do echo "== $f"; tail -6 "$f" | cut -c1-400; done
