@@ -184,6 +184,10 @@ def build_parser() -> argparse.ArgumentParser:
     add_train_texture_parser(train_sub)
     add_drape_parser(sub)
     add_texture_parser(sub)
+
+    from dresscode.generate.cli import add_generate_parser
+
+    add_generate_parser(sub)
     return parser
 
 

@@ -1,0 +1,119 @@
+"""``dresscode generate``: mass generation of sewing patterns from a prompts file.
+
+    dresscode generate PROMPTS_FILE --out DIR [--model DIR] [--count N] [--seed S]
+                       [--devices cuda:0,cuda:1] [--workers N] [--no-orchestrator]
+
+PROMPTS_FILE: one prompt a line, or JSONL ``{"prompt": ..., "count": ...}``; ``--prompt TEXT``
+(repeatable) instead writes DIR/prompts.txt and uses that. Writes DIR/patterns/<id>/pattern.json +
+pattern.svg, DIR/manifest.parquet, DIR/summary.json, DIR/contact_sheet.png; re-running the same
+command resumes (finished chunks are kept). The flow is reached through ``dresscode.cli.load_flow``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from dresscode.errors import DressCodeError
+
+__all__ = ["add_generate_parser", "cmd_generate"]
+
+
+def _config(args: argparse.Namespace):
+    from dresscode.generate.config import GenerateConfig
+
+    devices = [d.strip() for d in args.devices.split(",") if d.strip()] if args.devices else ["auto"]
+    return GenerateConfig(samples_per_prompt=args.count, seed=args.seed, temperature=args.temperature,
+                          top_p=args.top_p, guidance=args.guidance, max_attempts=args.attempts,
+                          max_panels=args.max_panels, batch_size=args.batch_size,
+                          shard_size=args.shard_size or 16 * args.batch_size,
+                          devices=tuple(devices * args.workers), threads=args.threads)
+
+
+def _prompts_file(args: argparse.Namespace) -> Path:
+    """PROMPTS_FILE, checked now (one error naming it), or the --prompt texts written to DIR/prompts.txt."""
+    from dresscode.data.atomic import atomic_write_text
+    from dresscode.generate.prompts import read_prompts
+
+    if bool(args.prompts_file) == bool(args.prompt):
+        raise DressCodeError("give a PROMPTS_FILE or --prompt TEXT (not both)")
+    if args.prompt:
+        if any("\n" in p or not p.strip() for p in args.prompt):
+            raise DressCodeError("--prompt: a prompt is one non-empty line")
+        path = Path(args.out) / "prompts.txt"
+        atomic_write_text(path, "".join(p.strip() + "\n" for p in args.prompt))
+        return path
+    read_prompts(args.prompts_file)  # PromptsError naming the file and line, before any model or flow
+    return Path(args.prompts_file)
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    from dresscode.generate.plan import model_sha256
+    from dresscode.sewinggpt.cli import MODEL_ENV, default_model_dir
+
+    config = _config(args)
+    prompts = _prompts_file(args)
+    model = Path(args.model) if args.model else default_model_dir()
+    if not (model / "config.json").is_file():
+        raise DressCodeError(f"{model}: no SewingGPT model there (train one: dresscode train sewinggpt TOKENS_DIR "
+                             f"--out RUN, then pass --model RUN/model or set {MODEL_ENV})")
+    model_sha256(model)  # a bad model folder fails here, naming it
+    if args.no_orchestrator:
+        from tqdm.auto import tqdm
+
+        from dresscode.generate.library import generate_library
+
+        with tqdm(unit="garment", desc="generate") as bar:
+            summary = generate_library(prompts, args.out, config, model=model, progress=bar.update)
+    else:
+        from dresscode.cli import load_flow
+
+        summary = load_flow("generate").generate_flow(str(prompts), str(args.out), str(model), config)
+    _report(summary)
+    return 1 if summary["failed_chunks"] or summary["missing_chunks"] else 0
+
+
+def _report(s: dict) -> None:
+    rate = "n/a" if s["valid_rate"] is None else f"{100 * s['valid_rate']:.0f}%"
+    speed = f", {s['garments_per_hour']:,.0f} garments/hour" if s.get("garments_per_hour") else ""
+    print(f"library: {s['out']}  ({s['garments']}/{s['planned']} garments from {s['prompts']} prompts, "
+          f"{s['valid']} valid = {rate}; {s['reused_chunks']} of {s['chunks']} chunks reused{speed})")
+    print(f"manifest: {s['manifest']}")
+    if s.get("contact_sheet"):
+        print(f"contact sheet: {s['contact_sheet']}")
+    for kind, n in s["problem_kinds"].items():
+        print(f"  invalid as {kind}: {n}")
+    for failure in s["failed_chunks"]:
+        print(f"  chunk {failure['index']} failed: {failure['error']} (re-run to retry)")
+
+
+def add_generate_parser(subparsers) -> argparse.ArgumentParser:
+    """Add the ``generate`` command to ``dresscode``'s subparsers."""
+    p = subparsers.add_parser(
+        "generate", help="generate a library of sewing patterns from a prompts file",
+        description="Sample COUNT patterns per prompt with SewingGPT into DIR/patterns/<id>/ (pattern.json, "
+                    "pattern.svg) plus DIR/manifest.parquet (validity, attempts, problem, panel count, category and "
+                    "attributes, seconds), summary.json and contact_sheet.png. Resumable: re-run to go on. One "
+                    "worker process per device; the samples do not depend on how many workers run them.")
+    p.add_argument("prompts_file", nargs="?", type=Path, metavar="PROMPTS_FILE",
+                   help='one prompt a line, or JSONL {"prompt": ..., "count": ...}')
+    p.add_argument("--prompt", action="append", metavar="TEXT", help="a prompt instead of a file (repeatable)")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR")
+    p.add_argument("--model", type=Path, metavar="DIR", help="model folder (default: $DRESSCODE_SEWINGGPT_MODEL "
+                   "or models/sewinggpt-small)")
+    p.add_argument("--count", type=int, default=1, help="patterns per prompt where the file gives no count (default 1)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--devices", help="comma-separated devices, one worker process each (e.g. cuda:0,cuda:1; "
+                   "default: CUDA when present, else CPU)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes per device (e.g. --workers 4 on CPU)")
+    p.add_argument("--temperature", type=float, default=0.7)
+    p.add_argument("--top-p", type=float, default=0.95)
+    p.add_argument("--guidance", type=float, default=2.0, help="classifier-free guidance scale (1 = off)")
+    p.add_argument("--attempts", type=int, default=4, help="draws before a sample is recorded as invalid")
+    p.add_argument("--max-panels", type=int, default=30, help="at most this many panels (the format's limit: 30)")
+    p.add_argument("--batch-size", type=int, default=16, help="samples decoded together (default 16)")
+    p.add_argument("--shard-size", type=int, help="samples per chunk / resume point (default 16 x batch size)")
+    p.add_argument("--threads", type=int, default=1, help="CPU threads per worker")
+    p.add_argument("--no-orchestrator", action="store_true", help="run in-process without Prefect")
+    p.set_defaults(func=cmd_generate)
+    return p

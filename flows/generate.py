@@ -1,0 +1,71 @@
+"""The generate flow: plan -> one cached, retryable task per chunk (chunk i on worker i mod N) -> manifest."""
+
+from __future__ import annotations
+
+import time
+
+from prefect import allow_failure, flow
+from prefect.artifacts import create_markdown_artifact
+from prefect.task_runners import ThreadPoolTaskRunner
+from tqdm.auto import tqdm
+
+from dresscode.generate.config import GenerateConfig
+from tasks import generate as t
+
+MAX_WORKERS = 16  # devices that run at once; chunks of one worker run one after the other, in order
+
+
+@flow(name="generate", task_runner=ThreadPoolTaskRunner(max_workers=MAX_WORKERS), log_prints=True)
+def generate_flow(prompts: str, out: str, model: str, config: GenerateConfig | None = None,
+                  show_progress: bool = True) -> dict:
+    """Generate the patterns of the prompts file into ``out``; a failed chunk is reported, the rest go on."""
+    config = config or GenerateConfig()
+    plan = t.plan_generation(prompts, out, model, config)
+    started = time.perf_counter()
+    chunk_task = t.chunk_task(plan["cuda"])
+    futures, last = [], {}
+    for index in range(len(plan["sizes"])):
+        slot = index % plan["workers"]
+        after = [allow_failure(last[slot])] if slot in last else []  # one chunk at a time per worker
+        last[slot] = chunk_task.submit(out, index, wait_for=after)
+        futures.append(last[slot])
+    results, failures = [], []
+    with tqdm(total=plan["items"], unit="garment", desc="generate", disable=not show_progress) as bar:
+        for index, future in enumerate(futures):
+            future.wait()
+            if future.state.is_completed():  # a Prefect cache hit ("Cached") is a reused chunk too
+                result = future.result()
+                results.append({**result, "reused": result["reused"] or future.state.name == "Cached"})
+            else:
+                failures.append({"index": index, "error": _error(future)})
+            bar.update(plan["sizes"][index])
+    summary = t.assemble(out, results, failures, time.perf_counter() - started)
+    publish(summary)
+    return summary
+
+
+def _error(future) -> str:
+    """The message of a chunk task that raised (after its retries)."""
+    try:
+        future.result()
+    except Exception as err:  # noqa: BLE001 - this chunk only; the batch goes on
+        return f"{type(err).__name__}: {err}"
+    return f"not completed ({future.state.name})"
+
+
+def publish(summary: dict) -> None:
+    """A Prefect artifact: counts, validity, problems, categories, speed, the contact sheet."""
+    rate = "n/a" if summary["valid_rate"] is None else f"{100 * summary['valid_rate']:.1f}%"
+    lines = [f"# Generate: {summary['valid']}/{summary['garments']} valid ({rate}) from {summary['prompts']} prompts",
+             "", f"{summary['chunks']} chunks, {summary['reused_chunks']} reused, "
+             f"{len(summary['failed_chunks'])} failed; devices {', '.join(summary['devices'])}; "
+             f"{summary['garments_per_hour'] or 'n/a'} garments/hour.", ""]
+    if summary["problem_kinds"]:
+        lines += ["| problem | samples |", "|---|---|"]
+        lines += [f"| {k} | {v} |" for k, v in summary["problem_kinds"].items()] + [""]
+    if summary["per_category"]:
+        lines += ["| category | valid |", "|---|---|"]
+        lines += [f"| {k} | {v} |" for k, v in summary["per_category"].items()] + [""]
+    if summary.get("contact_sheet"):
+        lines.append(f"![contact sheet](file://{summary['contact_sheet']})")
+    create_markdown_artifact(key="generate-summary", markdown="\n".join(lines))
