@@ -55,9 +55,11 @@ def test_importing_the_library_and_cli_does_not_load_prefect():
 
 def test_parquet_schemas_match_their_json_mirrors():
     from dresscode.data.captions import CAPTIONS, FAILURES
+    from dresscode.generate.chunk import MANIFEST as GENERATED
     from dresscode.tokens.shards import shard_schema
 
-    tables = {**TABLES, "token_shard": shard_schema(384), "captions": CAPTIONS, "caption_failures": FAILURES}
+    tables = {**TABLES, "token_shard": shard_schema(384), "captions": CAPTIONS, "caption_failures": FAILURES,
+              "generated_manifest": GENERATED}
     for name, schema in tables.items():
         mirror = json.loads((REPO / "schemas" / f"{name}.arrow.json").read_text())
         assert mirror == {"table": name, "columns": schema_description(schema)}, name
