@@ -8,20 +8,26 @@ of the particles). Prints a per-category table and writes a JSON report.
     .venv/bin/python -m benchmarks.drape --per-category 2                 # CPU (one core per worker)
     .venv/bin/python -m benchmarks.drape --per-category 20 --device cuda  # an H100
     .venv/bin/python -m benchmarks.drape --per-category 2 --workers 2     # two drapes at once on 2 cores
+    .venv/bin/python -m benchmarks.drape --per-category 20 --device cuda --workers 4 --rows rows.jsonl
 
 Kernels compile once (about a minute on an empty warp cache); a warm-up drape runs first and is
-not counted. ``--workers`` runs garments in separate processes (warp's CPU backend uses one core).
+not counted. ``--workers`` runs garments in separate processes (warp's CPU backend uses one core;
+on CUDA the processes share the GPU, each with its own context, started with "spawn" because a
+forked CUDA context is unusable). ``--rows`` appends every finished garment's row to a JSONL file
+as it finishes (flushed per row), so a run stopped by a time limit keeps what it measured;
+``--skip-baseline`` drops the coarse pass when time is short.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import os
 import sys
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import replace
 from pathlib import Path
 
@@ -37,16 +43,35 @@ def _run(args: tuple) -> dict:
     return row
 
 
-def drape_all(items: list[DrapeItem], config: DrapeConfig, device: str, workers: int, tag: str) -> tuple[list[dict], float]:
-    """Drape every item (``workers`` processes on CPU) -> (rows, wall seconds for all)."""
+def drape_all(items: list[DrapeItem], config: DrapeConfig, device: str, workers: int, tag: str, *,
+              rows_path: Path | None = None) -> tuple[list[dict], float]:
+    """Drape every item (``workers`` processes) -> (rows in item order, wall seconds for all).
+
+    Each finished row is appended to ``rows_path`` (JSONL, with ``pass`` = ``tag``) at once."""
     jobs = [(DrapeItem(i.garment_id, i.spec_path, f"{i.out_dir}-{tag}", i.category, i.spec_sha256), config, device)
             for i in items]
+    rows: list[dict | None] = [None] * len(jobs)
+
+    def done(k: int, row: dict) -> None:
+        rows[k] = row
+        if rows_path is not None:
+            with open(rows_path, "a") as f:
+                f.write(json.dumps({"pass": tag, "edge_cm": config.edge_cm, **row}) + "\n")
+                f.flush()
+        print(f"  [{tag} {sum(r is not None for r in rows)}/{len(rows)}] {row['garment_id']}: "
+              f"{'ok' if row['ok'] else row['reason']} {row['wall']:.1f} s", flush=True)
+
     t0 = time.perf_counter()
     if workers > 1:
-        with ProcessPoolExecutor(workers, initializer=_warm, initargs=(jobs[0],)) as pool:
-            rows = list(pool.map(_run, jobs))
+        # CUDA cannot survive fork (the parent may hold a context): spawn fresh interpreters there
+        context = multiprocessing.get_context("spawn" if device.startswith("cuda") else None)
+        with ProcessPoolExecutor(workers, mp_context=context, initializer=_warm, initargs=(jobs[0],)) as pool:
+            futures = {pool.submit(_run, j): k for k, j in enumerate(jobs)}
+            for fut in as_completed(futures):
+                done(futures[fut], fut.result())
     else:
-        rows = [_run(j) for j in jobs]
+        for k, j in enumerate(jobs):
+            done(k, _run(j))
     return rows, time.perf_counter() - t0
 
 
@@ -69,8 +94,8 @@ def table(rows: list[dict], base: list[dict]) -> list[dict]:
         out.append({"category": cat, "garments": len(rs), "success": sum(r["ok"] for r in rs) / len(rs),
                     "mean_s": sum(r["wall"] for r in rs) / len(rs), "max_s": max(r["wall"] for r in rs),
                     "particles": sum(r["particles"] or 0 for r in rs) / len(rs),
-                    "base_mean_s": sum(r["wall"] for r in bs) / max(len(bs), 1),
-                    "base_success": sum(r["ok"] for r in bs) / max(len(bs), 1),
+                    "base_mean_s": sum(r["wall"] for r in bs) / len(bs) if bs else None,
+                    "base_success": sum(r["ok"] for r in bs) / len(bs) if bs else None,
                     "reasons": sorted({str(r["reason"]) for r in rs if not r["ok"]})})
     return out
 
@@ -85,6 +110,8 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, help="keep the draped garments here (default: a temp folder)")
     ap.add_argument("--report", type=Path, help="write the JSON report here")
+    ap.add_argument("--rows", type=Path, help="append each finished garment's row to this JSONL file")
+    ap.add_argument("--skip-baseline", action="store_true", help="skip the coarse baseline pass (default: run it)")
     args = ap.parse_args()
     config = replace(DrapeConfig(), edge_cm=args.edge_cm)
     with tempfile.TemporaryDirectory() as tmp:
@@ -92,21 +119,27 @@ def main() -> int:
         items = plan_items("library", out, per_category=args.per_category, seed=args.seed)
         if args.workers <= 1:
             _warm((items[0], config, args.device))
+        baseline = "no baseline" if args.skip_baseline else f"baseline: the same garments at {args.baseline_edge_cm} cm"
         print(f"{len(items)} garments, device {args.device}, workers {args.workers}, mesh {args.edge_cm} cm "
-              f"(baseline: the same garments at {args.baseline_edge_cm} cm)", flush=True)
-        base, base_wall = drape_all(items, replace(config, edge_cm=args.baseline_edge_cm), args.device,
-                                    args.workers, "coarse")
-        rows, wall = drape_all(items, config, args.device, args.workers, "bench")
+              f"({baseline})", flush=True)
+        base, base_wall = [], 0.0
+        if not args.skip_baseline:
+            base, base_wall = drape_all(items, replace(config, edge_cm=args.baseline_edge_cm), args.device,
+                                        args.workers, "coarse", rows_path=args.rows)
+        rows, wall = drape_all(items, config, args.device, args.workers, "bench", rows_path=args.rows)
     rep = table(rows, base)
     print(f"\n{'category':22s} {'n':>3s} {'success':>8s} {'mean s':>8s} {'max s':>8s} {'particles':>9s} "
           f"{'base s':>7s} {'base ok':>7s}  failures")
     for r in rep:
+        base_cols = (f"{r['base_mean_s']:7.1f} {100 * r['base_success']:6.0f}%" if r["base_mean_s"] is not None
+                     else f"{'-':>7s} {'-':>7s}")
         print(f"{r['category']:22s} {r['garments']:3d} {100 * r['success']:7.0f}% {r['mean_s']:8.1f} {r['max_s']:8.1f} "
-              f"{r['particles']:9.0f} {r['base_mean_s']:7.1f} {100 * r['base_success']:6.0f}%  {','.join(r['reasons'])}")
+              f"{r['particles']:9.0f} {base_cols}  {','.join(r['reasons'])}")
     ok = sum(r["ok"] for r in rows)
+    base_text = (f"baseline {base_wall / len(base):.1f} s, {100 * sum(r['ok'] for r in base) / len(base):.0f}% ok"
+                 if base else "no baseline")
     print(f"\nall: {ok}/{len(rows)} ok ({100 * ok / len(rows):.0f}%), {wall / len(rows):.1f} s per garment "
-          f"(wall / garments, {args.workers} worker(s)); baseline {base_wall / len(rows):.1f} s, "
-          f"{100 * sum(r['ok'] for r in base) / len(base):.0f}% ok")
+          f"(wall / garments, {args.workers} worker(s)); {base_text}")
     if args.report:
         args.report.write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "categories": rep,
                                            "rows": rows, "baseline_rows": base, "wall": wall,

@@ -3,6 +3,8 @@
 - seam closing: rest lengths of the seam springs ramped to zero (``scale_rest_lengths``);
 - body collision through ``wp.Mesh`` queries: a hard projection of particles that ended up inside a
   collider (newton's soft contacts only see particles within contact distance of the surface);
+- the VBD iteration's starting point (``adaptive_initial_displacement``): the VBD paper's adaptive
+  initialization, which newton's solver does not offer (it always starts at the inertial target);
 - air damping, and the measures of the gates: signed distance to the body, speed, triangle pairs
   that intersect (self-collision count).
 
@@ -56,6 +58,41 @@ def scale_rest_lengths(initial: wp.array[float], scale: wp.array[float], rest: w
     """rest = initial * scale[0]: the seam-spring ramp (scale goes 1 -> 0 while sewing)."""
     tid = wp.tid()
     rest[tid] = initial[tid] * scale[0]
+
+
+@wp.kernel
+def adaptive_initial_displacement(
+    qd: wp.array[wp.vec3],
+    qd_prev: wp.array[wp.vec3],
+    inv_mass: wp.array[float],
+    particle_world: wp.array[wp.int32],
+    gravity: wp.array[wp.vec3],
+    dt: float,
+    displacements: wp.array[wp.vec3],
+):
+    """Start a VBD step at x + dt v + dt^2 a~ instead of the inertial target x + dt v + dt^2 g.
+
+    a~ is the previous step's acceleration along gravity, clamped to [0, |g|] (Chen et al. 2024,
+    "Vertex Block Descent", adaptive initialization): a falling particle starts where gravity takes
+    it, a resting one where it is. Starting resting cloth at the inertial target costs every step a
+    sag of dt^2 g that the few Gauss-Seidel sweeps cannot remove along a long hanging panel: the
+    cloth then rests as if gravity were several times stronger (25 % edge stretch on the straps of
+    a sleeveless dress at 2 cm). The target itself is unchanged, so the converged step is too.
+    ``qd_prev`` (the velocity at the previous step's start) is updated here."""
+    tid = wp.tid()
+    v = qd[tid]
+    a = (v - qd_prev[tid]) / dt
+    qd_prev[tid] = v
+    if inv_mass[tid] == 0.0:
+        displacements[tid] = wp.vec3(0.0)
+        return
+    g = gravity[particle_world[tid]]
+    g_len = wp.length(g)
+    a_g = wp.vec3(0.0)
+    if g_len > 0.0:
+        g_hat = g / g_len
+        a_g = g_hat * wp.clamp(wp.dot(a, g_hat), 0.0, g_len)
+    displacements[tid] = (v + a_g * dt) * dt
 
 
 @wp.kernel

@@ -46,6 +46,8 @@ class DrapeConfig:
     fps: float = 60.0                    # frames per simulated second; the kinetic-energy test runs per frame
     substeps: int = 4                    # solver steps per frame (dt = 1 / (fps * substeps))
     iterations: int = 8                  # VBD Gauss-Seidel sweeps per step (fewer: softer cloth at fine meshes)
+    adaptive_init: bool = True           # start each step's sweeps from the last acceleration, not from the full
+                                         # gravity step (VBD paper): resting cloth then hangs at its true stretch
     air_damping: float = 3.0             # 1/s, velocity damping applied each frame (air drag + settling)
     gravity: float = 9.81                # m/s^2, along -y (the body frame's down)
 

@@ -16,7 +16,7 @@ import numpy as np
 from dresscode.errors import DressCodeError
 
 __all__ = ["DrapeError", "DrapeStats", "FailureReason", "classify", "count_self_intersections", "describe",
-           "edge_stretch", "signed_distances"]
+           "edge_stretch", "seams_open", "signed_distances"]
 
 
 class FailureReason(str, Enum):
@@ -138,14 +138,19 @@ def describe(stats: DrapeStats, config, reason: FailureReason) -> str:
     return text.get(reason, reason.value)
 
 
+def seams_open(stats: DrapeStats, config) -> bool:
+    """Did the sewing leave a seam gap past the weld's bounds (``config``: a DrapeConfig)?"""
+    return not (stats.seam_gap_mm <= config.max_seam_gap_mm and stats.seam_gap_p95_mm <= config.max_seam_gap_p95_mm
+                and stats.junction_gap_mm <= config.max_junction_gap_mm)
+
+
 def classify(stats: DrapeStats, config) -> FailureReason | None:
     """The first gate ``stats`` fails under ``config`` (a DrapeConfig), or None when all pass."""
     if not stats.finite:
         return FailureReason.NAN
     if not (stats.max_speed <= config.max_speed):
         return FailureReason.EXPLOSION
-    if not (stats.seam_gap_mm <= config.max_seam_gap_mm and stats.seam_gap_p95_mm <= config.max_seam_gap_p95_mm
-            and stats.junction_gap_mm <= config.max_junction_gap_mm):
+    if seams_open(stats, config):
         return FailureReason.SEAM_OPEN
     if not (stats.inside_share <= config.max_inside_share and stats.layer_inside_share <= config.max_inside_share):
         return FailureReason.PENETRATION

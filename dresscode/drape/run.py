@@ -129,6 +129,13 @@ def drape_garment(garment: GarmentMesh, colliders: Sequence[Collider], config: D
     start = np.zeros((count, 3))  # each welded particle starts at the mean of the vertices it merges
     np.add.at(start, garment.weld, x_sewn)
     start /= np.bincount(garment.weld, minlength=count)[:, None]
+    if q.seams_open(stats, config):
+        # a seam the sewing could not close fails its gate whatever the drape does; draping a weld
+        # across a gap of centimetres only costs minutes (a jumpsuit: 10 min on one core, two attempts)
+        stats.max_speed = stats.rms_speed = stats.drop_mm = 0.0
+        stats.simulated_seconds = stats.sew_seconds
+        stats.timings = {"sew": round(t1 - t0, 3)}
+        return start, stats
     pinned = None
     if config.attach_waist and waist_y is not None:
         pinned = waist_particles(garment, start, waist_y)

@@ -37,6 +37,43 @@ def _warp():
     return wp
 
 
+@lru_cache(maxsize=1)
+def _solver_vbd_adaptive():
+    """newton's SolverVBD with the VBD paper's adaptive initialization (see
+    ``cloth_kernels.adaptive_initial_displacement``); built on first use (newton is imported lazily).
+
+    It hooks newton's private ``_initialize_particles``: after newton's own initialization (inertial
+    target, start at that target, truncation against self-contact) the start is replaced and truncated
+    again, so newton's contact safety holds for the new start too."""
+    wp = _warp()
+    import newton
+
+    from dresscode.drape import cloth_kernels as k
+
+    base = newton.solvers.SolverVBD
+    if not all(hasattr(base, name) for name in ("_initialize_particles", "_penetration_free_truncation")):
+        raise RuntimeError(f"newton {newton.__version__}: SolverVBD lacks the initialization hooks that "
+                           "adaptive_init uses; set DrapeConfig(adaptive_init=False)")
+
+    class SolverVBDAdaptive(base):
+        """SolverVBD whose iterations start at x + dt v + dt^2 a~ (a~: last acceleration along gravity)."""
+
+        def __init__(self, model, **kwargs):
+            super().__init__(model, **kwargs)
+            self.particle_qd_start = wp.clone(model.particle_qd)  # velocity at the previous step's start
+
+        def _initialize_particles(self, state_in, state_out, contacts, dt):
+            super()._initialize_particles(state_in, state_out, contacts, dt)
+            if self.model.particle_count == 0:
+                return
+            wp.launch(k.adaptive_initial_displacement, dim=self.model.particle_count, device=self.device,
+                      inputs=[state_in.particle_qd, self.particle_qd_start, self.model.particle_inv_mass,
+                              self.model.particle_world, self.model.gravity, dt, self.particle_displacements])
+            self._penetration_free_truncation(state_in, contacts)
+
+    return SolverVBDAdaptive
+
+
 def resolve_device(device: str | None = None) -> str:
     """"cpu", "cuda", "cuda:N", or None/"auto" (CUDA when present) -> a warp device name."""
     wp = _warp()
@@ -132,7 +169,8 @@ class ClothSolver:
         self.model.soft_contact_mu = config.self_contact_mu
 
         use_self = config.self_contact if self_contact is None else self_contact
-        self.solver = newton.solvers.SolverVBD(
+        solver_class = _solver_vbd_adaptive() if config.adaptive_init else newton.solvers.SolverVBD
+        self.solver = solver_class(
             self.model, iterations=iterations or config.iterations, friction_epsilon=config.friction_epsilon,
             particle_enable_self_contact=use_self, particle_self_contact_margin=config.self_contact_margin,
             particle_self_contact_gap=config.self_contact_margin)

@@ -145,6 +145,33 @@ def test_signed_distance_and_self_intersection_kernels():
 
 # --- simulations (CPU, coarse) ---------------------------------------------------------------------
 
+def _hang_strip(config: DrapeConfig, *, seconds: float = 1.0) -> float:
+    """A 10 x 60 cm strip pinned along its top edge, hanging for ``seconds`` -> p99 edge stretch."""
+    from dresscode.drape.solver import ClothSolver
+    from dresscode.pattern.core import Edge, Panel, Pattern
+
+    corners = ((0.0, 0.0), (10.0, 0.0), (10.0, 60.0), (0.0, 60.0))
+    strip = Panel("strip", corners, tuple(Edge(i, (i + 1) % 4) for i in range(4)), translation=(0.0, 100.0, 0.0))
+    g = mesh_pattern(Pattern("strip", {"strip": strip}), edge_cm=config.edge_cm)
+    x = g.vertices_as_particles()
+    solver = ClothSolver(g, config, [], device="cpu", welded=True, self_contact=False,
+                         pinned=np.nonzero(x[:, 1] > x[:, 1].max() - 1e-6)[0])
+    solver.set_gravity(True)
+    for _ in range(int(seconds * config.fps)):
+        solver.step()
+    return float(np.percentile(edge_stretch(solver.positions()[g.weld], g.edges, g.edge_rest_lengths), 99))
+
+
+def test_adaptive_init_lets_hanging_cloth_rest_at_its_true_stretch():
+    """A few VBD sweeps per step started at the inertial target leave a hanging panel sagging as if
+    gravity were many times stronger (the stretch gate's failures at 2 cm); started from the last
+    acceleration (the VBD paper's adaptive initialization) the same sweeps let it hang near its
+    physical stretch (12 g of strip on a 10 cm edge at 1e4 N/m: far below 1 %)."""
+    cfg = replace(DrapeConfig(), self_contact=False)
+    adaptive, inertial = _hang_strip(cfg), _hang_strip(replace(cfg, adaptive_init=False))
+    assert adaptive < 0.02 and inertial > 3 * adaptive, (adaptive, inertial)
+
+
 @pytest.fixture(scope="session")
 def draped_skirt(skirt, smpl):
     from dresscode.drape.run import drape_pattern
