@@ -8,6 +8,7 @@ of the particles). Prints a per-category table and writes a JSON report.
     .venv/bin/python -m benchmarks.drape --per-category 2                 # CPU (one core per worker)
     .venv/bin/python -m benchmarks.drape --per-category 20 --device cuda  # an H100
     .venv/bin/python -m benchmarks.drape --per-category 2 --workers 2     # two drapes at once on 2 cores
+    .venv/bin/python -m benchmarks.drape --per-category 8 --categories pants,jumpsuit
     .venv/bin/python -m benchmarks.drape --per-category 20 --device cuda --workers 4 --rows rows.jsonl
 
 Kernels compile once (about a minute on an empty warp cache); a warm-up drape runs first and is
@@ -111,12 +112,15 @@ def main() -> int:
     ap.add_argument("--out", type=Path, help="keep the draped garments here (default: a temp folder)")
     ap.add_argument("--report", type=Path, help="write the JSON report here")
     ap.add_argument("--rows", type=Path, help="append each finished garment's row to this JSONL file")
+    ap.add_argument("--categories", help="comma-separated categories to drape (default: all)")
     ap.add_argument("--skip-baseline", action="store_true", help="skip the coarse baseline pass (default: run it)")
     args = ap.parse_args()
     config = replace(DrapeConfig(), edge_cm=args.edge_cm)
     with tempfile.TemporaryDirectory() as tmp:
         out = args.out or Path(tmp)
         items = plan_items("library", out, per_category=args.per_category, seed=args.seed)
+        if args.categories:
+            items = [i for i in items if i.category in set(args.categories.split(","))]
         if args.workers <= 1:
             _warm((items[0], config, args.device))
         baseline = "no baseline" if args.skip_baseline else f"baseline: the same garments at {args.baseline_edge_cm} cm"

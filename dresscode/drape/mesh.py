@@ -14,7 +14,7 @@ is a map (``weld``) from mesh vertices to simulation particles, so that UVs stay
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -273,3 +273,114 @@ def mesh_pattern(pattern: Pattern, *, edge_cm: float = 2.0, min_angle_deg: float
                        seam_end=np.concatenate(ends) if ends else np.zeros(0, bool),
                        seam_gathered=np.concatenate(gathered) if gathered else np.zeros(0, bool),
                        edge_vertices=edge_vertices, name=pattern.name)
+
+
+# --- placement on the body: trouser legs wrapped around the legs -----------------------------------
+
+def leg_tubes(garment: GarmentMesh, crotch_y: float, *, below: float = 0.10) -> list[tuple[int, int]]:
+    """Panel pairs sewn into a trouser leg: two panels joined by 2+ stitches (inseam, side seam)
+    that both reach ``below`` m under the crotch. (panel index, panel index) pairs, each panel once."""
+    count: dict[tuple[int, int], int] = {}
+    for s in np.unique(garment.seam_stitch):
+        pairs = garment.seam_pairs[garment.seam_stitch == s]
+        pa, pb = (int(garment.vertex_panel[pairs[0, k]]) for k in (0, 1))
+        if pa != pb and garment.vertices[pairs.ravel(), 1].min() < crotch_y - below:
+            key = (min(pa, pb), max(pa, pb))
+            count[key] = count.get(key, 0) + 1
+    tubes, used = [], set()
+    for (pa, pb), n in sorted(count.items()):
+        if n >= 2 and pa not in used and pb not in used:
+            tubes.append((pa, pb))
+            used |= {pa, pb}
+    return tubes
+
+
+def _leg_sections(body_vertices: np.ndarray, ys: np.ndarray, side: float, cx: float, band: float
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """The body's leg on ``side`` (+1: x > cx) at heights ``ys`` (r,): centres (r, 2) (x, z) m, the
+    middle of each slice's bounding box, and radii (r,) m, the farthest slice point from it."""
+    centres, radii = np.full((len(ys), 2), np.nan), np.zeros(len(ys))
+    for i, y in enumerate(ys):
+        p = body_vertices[(np.abs(body_vertices[:, 1] - y) < band) & (side * (body_vertices[:, 0] - cx) > 0)][:, [0, 2]]
+        if len(p):
+            centres[i] = 0.5 * (p.min(0) + p.max(0))
+            radii[i] = np.linalg.norm(p - centres[i], axis=1).max()
+    ok = ~np.isnan(centres[:, 0])
+    if not ok.any():
+        raise DrapeError("no leg of the body under the trouser panels", reason=FailureReason.PATTERN)
+    for d in (0, 1):
+        centres[:, d] = np.interp(ys, ys[ok], centres[ok, d])
+    return centres, np.interp(ys, ys[ok], radii[ok])
+
+
+def _at(ys: np.ndarray, table: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Rows ``table`` (r, d) sampled at heights ``ys`` (r,), linearly interpolated at ``y`` (k,) -> (k, d)."""
+    return np.stack([np.interp(y, ys, table[:, d]) for d in range(table.shape[1])], axis=1)
+
+
+def wrap_leg_panels(garment: GarmentMesh, body_vertices: np.ndarray, crotch_y: float, *, blend: float = 0.25,
+                    clearance: float = 0.02, row: float = 0.02, knee_y: float | None = None) -> GarmentMesh:
+    """Curve the leg panels of trousers around the body's legs before sewing (a new GarmentMesh).
+
+    The flat placement puts a leg's front panel in front of the thigh and its back panel behind;
+    a flared leg's tube is centred outside the knee, so its seam springs press the inseam onto the
+    front and the back of the knee and pull straight through the leg (nothing slides it around;
+    the seam stays 8-10 cm open). Here each row of a leg panel (``row`` m high) becomes an arc of
+    its own width around the leg's centre at that height: the front panel centred on the front,
+    the back panel on the back, both at one radius, (front + back width) / 2 pi, but at least the
+    leg's radius + ``clearance``, its centre moved out so that the arc keeps ``clearance`` off the
+    body's middle (the other leg's arc). The seams then start at the sides of the leg, cm apart.
+    Rows keep their lengths (rolled onto a cylinder); the wrap fades in over ``blend`` m below the
+    crotch, so the seat and the crotch keep the flat placement. Legs that end above ``knee_y`` (shorts)
+    stay flat: they sew flat (and a wrapped jumpsuit's shorts did not). ``body_vertices`` (n, 3) m."""
+    tubes = leg_tubes(garment, crotch_y)
+    if not tubes:
+        return garment
+    v = garment.vertices.copy()
+    cx = 0.5 * float(body_vertices[:, 0].min() + body_vertices[:, 0].max())
+    up = np.array([0.0, 1.0, 0.0])
+    for tube in tubes:
+        masks = [garment.vertex_panel == p for p in tube]
+        legs = [m & (v[:, 1] < crotch_y) for m in masks]
+        x = np.concatenate([v[m, 0] for m in legs]) - cx
+        side = float(np.sign(x.mean()))
+        if side == 0 or (side * x < -0.02).any():  # a leg crosses the centre: not one leg, keep it flat
+            continue
+        low = min(float(v[m, 1].min()) for m in legs)
+        if knee_y is not None and low > knee_y:
+            continue
+        ys = np.arange(low, crotch_y + row, row)
+        centres, radii = _leg_sections(body_vertices, ys, side, cx, 0.5 * row)
+        frames, extents = [], []
+        for m, leg in zip(masks, legs):
+            pts = v[m]
+            normal = np.linalg.svd(pts - pts.mean(0))[2][2]
+            normal = normal - normal[1] * up  # panels hang vertically: keep the normal horizontal
+            normal /= max(np.linalg.norm(normal), 1e-9)
+            mid = np.interp(pts[:, 1].mean(), ys, np.arange(len(ys))).round().astype(int)
+            if normal[[0, 2]] @ (pts.mean(0)[[0, 2]] - centres[mid]) < 0:
+                normal = -normal
+            tangent = np.cross(up, normal)
+            t = (v[leg][:, [0, 2]] - _at(ys, centres, v[leg, 1])) @ tangent[[0, 2]]  # (k,) across the panel
+            rows = np.clip(np.round((v[leg, 1] - low) / row).astype(int), 0, len(ys) - 1)
+            lo, hi = np.full(len(ys), np.nan), np.full(len(ys), np.nan)
+            for r in np.unique(rows):
+                lo[r], hi[r] = t[rows == r].min(), t[rows == r].max()
+            ok = ~np.isnan(lo)
+            lo, hi = np.interp(ys, ys[ok], lo[ok]), np.interp(ys, ys[ok], hi[ok])
+            frames.append((normal, tangent))
+            extents.append((lo, hi))
+        width = sum(hi - lo for lo, hi in extents)
+        radius = np.maximum(width / (2.0 * np.pi), radii + clearance)  # (r,)
+        # a wide leg's arc would cross the body's middle into the other leg's: move it outwards
+        centres[:, 0] = cx + side * np.maximum(side * (centres[:, 0] - cx), radius + clearance)
+        for leg, (normal, tangent), (lo, hi) in zip(legs, frames, extents):
+            y = v[leg, 1]
+            c, r = _at(ys, centres, y), np.interp(y, ys, radius)  # (k, 2) leg centre (x, z), (k,) arc radius
+            angle = ((v[leg][:, [0, 2]] - c) @ tangent[[0, 2]] - np.interp(y, ys, 0.5 * (lo + hi))) / r  # (k,)
+            arc = c + r[:, None] * (np.sin(angle)[:, None] * tangent[[0, 2]] + np.cos(angle)[:, None] * normal[[0, 2]])
+            w = np.clip((crotch_y - y) / blend, 0.0, 1.0)
+            w = (w * w * (3.0 - 2.0 * w))[:, None]  # smoothstep: no kink where the wrap starts
+            xz = (1.0 - w) * v[leg][:, [0, 2]] + w * arc
+            v[leg, 0], v[leg, 2] = xz[:, 0], xz[:, 1]
+    return replace(garment, vertices=v)

@@ -20,7 +20,7 @@ import numpy as np
 
 from dresscode.drape import quality as q
 from dresscode.drape.config import DrapeConfig, safer
-from dresscode.drape.mesh import GarmentMesh, mesh_pattern
+from dresscode.drape.mesh import GarmentMesh, mesh_pattern, wrap_leg_panels
 from dresscode.drape.quality import DrapeError, DrapeStats, FailureReason
 from dresscode.drape.solver import ClothSolver, Collider, resolve_device
 
@@ -212,6 +212,11 @@ def drape_pattern(pattern, body=None, *, config: DrapeConfig | None = None, devi
     started = time.perf_counter()
     garment = mesh_pattern(pattern, edge_cm=config.edge_cm, min_angle_deg=config.min_angle_deg,
                            uv_tile_cm=config.uv_tile_cm)
+    crotch = body.landmarks.get("crotch") if hasattr(body, "landmarks") else None
+    if config.wrap_legs and crotch is not None:
+        knees = [body.landmarks[k][1] for k in ("knee_left", "knee_right") if k in body.landmarks]
+        garment = wrap_leg_panels(garment, np.asarray(body.vertices, float), float(crotch[1]),
+                                  knee_y=float(max(knees)) if knees else None)
     body_collider = Collider.of_body(body)
     colliders = list(colliders) if colliders is not None else [body_collider]
     waist = body.landmarks.get("waist") if hasattr(body, "landmarks") else None

@@ -112,6 +112,27 @@ def test_every_library_template_meshes():
         assert len(g.welded_faces) > 0.95 * len(g.faces), name
 
 
+def test_trouser_legs_wrap_around_the_legs(library_patterns):
+    from dresscode.body import default_body
+    from dresscode.drape.mesh import leg_tubes, wrap_leg_panels
+    from dresscode.garments.library import templates_for
+    from dresscode.garments.template import Template
+
+    body = default_body()
+    crotch, knee = float(body.landmarks["crotch"][1]), float(body.landmarks["knee_left"][1])
+    template = Template.from_spec(templates_for()["pants"], name="pants")
+    rng = np.random.default_rng(0)
+    g = next(g for g in (mesh_pattern(template.sample(rng).pattern, edge_cm=3.0) for _ in range(20))
+             if g.vertices[:, 1].min() < knee)  # full-length trousers (shorts stay flat)
+    assert len(leg_tubes(g, crotch)) == 2
+    w = wrap_leg_panels(g, np.asarray(body.vertices), crotch, knee_y=knee)
+    leg = g.vertices[g.seam_pairs[:, 0], 1] < crotch - 0.3  # pairs fully wrapped
+    gap = lambda m: np.linalg.norm(m.vertices[m.seam_pairs[leg, 0]] - m.vertices[m.seam_pairs[leg, 1]], axis=1)
+    assert gap(w).max() < 0.5 * gap(g).min()  # the seams start at the sides of the leg, not across it
+    tee = mesh_pattern(library_patterns["tshirt"], edge_cm=3.0)
+    assert wrap_leg_panels(tee, np.asarray(body.vertices), crotch, knee_y=knee) is tee
+
+
 def test_bad_stitch_is_a_pattern_failure(skirt):
     from dresscode.pattern.core import EdgeRef, Stitch
 
