@@ -29,6 +29,7 @@ $(STAMP): pyproject.toml requirements-render.txt infra/system-deps.sh
 
 demo: $(STAMP)
 	$(BIN)/dresscode ingest library --out $(DEMO)/datasets/library --per-category 20
+	$(BIN)/dresscode generate docs/examples/prompts.txt --out $(DEMO)/generated --count 2 --threads 2
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n 2 --timeout 900
