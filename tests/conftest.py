@@ -61,3 +61,14 @@ def garmentcode_files(shared_data) -> list[Path]:
     files = sorted((shared_data / "specs-garmentcode").glob("*_specification.json"))
     assert len(files) == 4
     return files
+
+
+@pytest.fixture
+def one_torch_thread():
+    """Tiny models on a shared 2-core machine run fastest on one thread (no OpenMP contention)."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

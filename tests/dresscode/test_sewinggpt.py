@@ -25,13 +25,7 @@ REPO = Path(__file__).resolve().parents[2]
 CATEGORIES = ("skirt_2_panels", "sleeveless_top", "pants")  # 2-4 panels: short sequences
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    """Tiny models on a shared 2-core machine run fastest on one thread (no OpenMP contention)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def garment_patterns(per: int, categories=CATEGORIES, seed: int = 0) -> list[tuple[str, object]]:
