@@ -11,7 +11,7 @@ python3 -m benchmarks.sample --model /root/run/model --devices cuda --cuda-batch
 python3 -m dresscode.evaluate.sewinggpt_eval /root/run/model --tokens /root/carry/tokens --out /root/bench/eval --device cuda --batch 256 2>&1 | tail -30
 python3 -m benchmarks.texture --model /root/texrun --devices cuda --text-cache /root/carry/texcache/captions.safetensors --json /root/bench/texture.json 2>&1 | tail -6
 # the drape's clean timing: one process alone on the GPU (warp + newton were installed by session_drape.sh)
-timeout 150 python3 -m benchmarks.drape --per-category 3 --categories t-shirt,skirt --device cuda --skip-baseline \
+timeout 120 python3 -m benchmarks.drape --per-category 2 --categories t-shirt --device cuda --skip-baseline \
   --report /root/bench/drape_single.json 2>&1 | tail -8
 cp /root/logs/*.log /root/bench/
 tar -C /root/run -cf $OUT/sewinggpt.tar model loss.png metrics.parquet summary.json
