@@ -68,8 +68,16 @@ class TrainConfig:
     export_dtype: str = "float16"     # precision of RUN/model/model.safetensors
     record_ids: bool = False          # write the garment ids each process trained on (tests)
     model_overrides: dict = field(default_factory=dict)  # SewingGPTConfig fields to change (tests, sweeps)
+    init: str | None = None           # start from this model folder's weights (its architecture, a new schedule)
 
     def model_config(self, text_dim: int):
+        if self.init:
+            from dresscode.sewinggpt.model import SewingGPTConfig
+
+            base = SewingGPTConfig.from_dict(ckpt.read_config(self.init)["model"])
+            if base.text_dim != text_dim:
+                raise ckpt.CheckpointError(f"{self.init}: text dim {base.text_dim}, the text encoder gives {text_dim}")
+            return base.with_(**self.model_overrides, **({} if self.dropout is None else {"dropout": self.dropout}))
         changes = {"text_dim": text_dim, **self.model_overrides}
         if self.dropout is not None:
             changes["dropout"] = self.dropout
@@ -168,7 +176,13 @@ def setup(tokens_dir, out, config: TrainConfig, *, resume: bool = False) -> Run:
     optimizer = make_optimizer(model, config, device)
     state = {"step": 0, "epoch": 0, "batch": 0, "trained_seconds": 0.0, "tokens": 0, "saves": 0,
              "token_format": TOKEN_FORMAT_VERSION}
-    if resume and ckpt.resolve_dir(out / "resume") is not None:
+    resuming = resume and ckpt.resolve_dir(out / "resume") is not None
+    if config.init and not resuming:  # a warm start: the folder's weights, fresh optimizer and schedule
+        from safetensors.torch import load_file
+
+        init = Path(config.init)
+        ckpt.load_weights(model, load_file(str(init / "model.safetensors")), source=init)
+    if resuming:
         state.update(ckpt.load_resume(out / "resume", model, optimizer))
         if state["token_format"] != TOKEN_FORMAT_VERSION:
             raise ckpt.CheckpointError(f"{out}/resume: token format {state['token_format']!r}, the shards are "
@@ -549,6 +563,8 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, Train
         kind = type(getattr(defaults, f.name)) if getattr(defaults, f.name) is not None else float
         if f.name == "steps":
             kind = int
+        if f.name == "init":
+            kind = str
         if kind is bool:
             p.add_argument(flag, action=argparse.BooleanOptionalAction, default=None)
         else:

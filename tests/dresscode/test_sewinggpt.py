@@ -224,6 +224,18 @@ def test_resume_continues_where_the_run_stopped(tokens_dir, tmp_path):
     assert [r["step"] for r in pq.read_table(run / "metrics.parquet").to_pylist()] == [4, 8, 12, 16]
 
 
+def test_init_starts_from_a_model_folder(trained, tokens_dir, tmp_path):
+    import pyarrow.parquet as pq
+
+    first = pq.read_table(trained / "metrics.parquet").to_pylist()
+    cold = pq.read_table(trained / "metrics.parquet").to_pylist()[0]["loss"]
+    run = tmp_path / "warm"
+    train(tokens_dir, run, replace(TINY, steps=4, init=str(trained / "model"), preset="small"))  # preset ignored
+    warm = pq.read_table(run / "metrics.parquet").to_pylist()
+    assert warm[0]["loss"] < cold - 0.5 and warm[0]["loss"] < first[-1]["loss"] + 0.5  # it starts where that ended
+    assert ckpt.load_model(run / "model").model.config == ckpt.load_model(trained / "model").model.config
+
+
 def test_loading_refuses_another_token_format(trained, tmp_path):
     import shutil
 
