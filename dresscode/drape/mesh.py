@@ -331,8 +331,7 @@ def wrap_leg_panels(garment: GarmentMesh, body_vertices: np.ndarray, crotch_y: f
     leg's radius + ``clearance``, its centre moved out so that the arc keeps ``clearance`` off the
     body's middle (the other leg's arc). The seams then start at the sides of the leg, cm apart.
     Rows keep their lengths (rolled onto a cylinder); the wrap fades in over ``blend`` m below the
-    crotch, so the seat and the crotch keep the flat placement, and every vertical line of a panel
-    keeps its length too (``_roll_columns``). Legs that end above ``knee_y`` (shorts)
+    crotch, so the seat and the crotch keep the flat placement. Legs that end above ``knee_y`` (shorts)
     stay flat: they sew flat (and a wrapped jumpsuit's shorts did not). ``body_vertices`` (n, 3) m."""
     tubes = leg_tubes(garment, crotch_y)
     if not tubes:
@@ -375,79 +374,13 @@ def wrap_leg_panels(garment: GarmentMesh, body_vertices: np.ndarray, crotch_y: f
         radius = np.maximum(width / (2.0 * np.pi), radii + clearance)  # (r,)
         # a wide leg's arc would cross the body's middle into the other leg's: move it outwards
         centres[:, 0] = cx + side * np.maximum(side * (centres[:, 0] - cx), radius + clearance)
-        rolls = [(leg, *_roll_columns(v[leg], crotch_y, ys, centres, radius, frame, extent, blend))
-                 for leg, frame, extent in zip(legs, frames, extents)]
-        height = v[:, 1].copy()
-        for leg, h, _ in rolls:
-            height[leg] = h
-        # the two sides of a seam travel different distances down their lines: sew them at one height
-        pairs = garment.seam_pairs[(legs[0] | legs[1])[garment.seam_pairs].all(axis=1)]
-        height[pairs[:, 0]] = height[pairs[:, 1]] = 0.5 * (height[pairs[:, 0]] + height[pairs[:, 1]])
-        for leg, _, place in rolls:
-            xz = place(height[leg])
-            v[leg, 0], v[leg, 1], v[leg, 2] = xz[:, 0], height[leg], xz[:, 1]
-    moved = np.any(v != garment.vertices, axis=1)
-    if moved.any():
-        v = relax_stretch(v, garment.edges, garment.edge_rest_lengths, moved)
+        for leg, (normal, tangent), (lo, hi) in zip(legs, frames, extents):
+            y = v[leg, 1]
+            c, r = _at(ys, centres, y), np.interp(y, ys, radius)  # (k, 2) leg centre (x, z), (k,) arc radius
+            angle = ((v[leg][:, [0, 2]] - c) @ tangent[[0, 2]] - np.interp(y, ys, 0.5 * (lo + hi))) / r  # (k,)
+            arc = c + r[:, None] * (np.sin(angle)[:, None] * tangent[[0, 2]] + np.cos(angle)[:, None] * normal[[0, 2]])
+            w = np.clip((crotch_y - y) / blend, 0.0, 1.0)
+            w = (w * w * (3.0 - 2.0 * w))[:, None]  # smoothstep: no kink where the wrap starts
+            xz = (1.0 - w) * v[leg][:, [0, 2]] + w * arc
+            v[leg, 0], v[leg, 2] = xz[:, 0], xz[:, 1]
     return replace(garment, vertices=v)
-
-
-def _roll_columns(p: np.ndarray, crotch_y: float, ys: np.ndarray, centres: np.ndarray, radius: np.ndarray,
-                  frame: tuple[np.ndarray, np.ndarray], extent: tuple[np.ndarray, np.ndarray], blend: float,
-                  samples: int = 96):
-    """One leg panel's flat vertices ``p`` (k, 3) m: their rolled heights (k,) and ``place``, heights
-    (k,) -> rolled (x, z) (k, 2) of the same vertices.
-
-    The roll of a vertex at height y, ``xz(flat, y)``, is its row's arc around the leg centre
-    (``centres``/``radius`` tabled at ``ys``), faded in from the flat placement below the crotch.
-    Taken at the vertex's own height (as a first version did), the fade-in tilts every vertical line
-    of the panel from the flat plane in to the leg (10-20 cm over the 25 cm blend), so those lines
-    start up to 75 % longer than cut and the solver's first steps snap them back hard enough to fold
-    the cloth through itself. Here each vertex instead travels down its own vertical line (the curve
-    ``y -> xz(flat, y)`` from the crotch) by the distance it hangs below the crotch on the panel: the
-    lines keep their lengths and the hem rises a little (gravity pulls it back)."""
-    normal, tangent = frame
-    lo, hi = extent
-    mid = 0.5 * (lo + hi)
-
-    def xz(flat: np.ndarray, y: np.ndarray) -> np.ndarray:  # flat (k, 2), y (k,) -> (k, 2)
-        c, r = _at(ys, centres, y), np.interp(y, ys, radius)
-        angle = ((flat - c) @ tangent[[0, 2]] - np.interp(y, ys, mid)) / r
-        arc = c + r[:, None] * (np.sin(angle)[:, None] * tangent[[0, 2]] + np.cos(angle)[:, None] * normal[[0, 2]])
-        w = np.clip((crotch_y - y) / blend, 0.0, 1.0)
-        w = (w * w * (3.0 - 2.0 * w))[:, None]  # smoothstep: no kink where the wrap starts
-        return (1.0 - w) * flat + w * arc
-
-    flat, depth = p[:, [0, 2]], np.maximum(crotch_y - p[:, 1], 0.0)  # (k, 2), (k,) m below the crotch
-    k = len(p)
-    grid = crotch_y - np.outer(depth, np.linspace(0.0, 1.0, samples))  # (k, s): crotch down to the vertex
-    curve = xz(np.repeat(flat, samples, axis=0), grid.ravel()).reshape(k, samples, 2)
-    seg = np.sqrt(np.sum(np.diff(curve, axis=1) ** 2, axis=2) + np.diff(grid, axis=1) ** 2)  # (k, s - 1)
-    length = np.concatenate([np.zeros((k, 1)), np.cumsum(seg, axis=1)], axis=1)  # (k, s) from the crotch
-    height = np.array([np.interp(depth[i], length[i], grid[i]) if depth[i] > 0 else p[i, 1] for i in range(k)])
-    return height, lambda y: xz(flat, y)
-
-
-def relax_stretch(vertices: np.ndarray, edges: np.ndarray, rest: np.ndarray, movable: np.ndarray, *,
-                  iterations: int = 400, target: float = 0.02, omega: float = 1.5) -> np.ndarray:
-    """Shorten the edges of a placement (n, 3) m stretched past ``rest`` (e,) m by more than ``target``,
-    moving only ``movable`` (n,) vertices: Jacobi length projection averaged per vertex, over-relaxed
-    by ``omega``; compressed edges are left alone (they buckle freely in the solver). Stops once the
-    99th percentile is under ``target``."""
-    x = vertices.copy()
-    i, j = edges[:, 0], edges[:, 1]
-    w = movable.astype(float)
-    count = np.maximum(np.bincount(np.concatenate([i, j]), minlength=len(x)), 1).astype(float)[:, None]
-    goal = rest * (1.0 + target)
-    for _ in range(iterations):
-        d = x[j] - x[i]
-        length = np.linalg.norm(d, axis=1)
-        if np.percentile(length / np.maximum(rest, 1e-9), 99) < 1.0 + target:
-            break
-        c = np.where(length > goal, (length - goal) / np.maximum(length, 1e-12), 0.0)
-        s = (c / np.maximum(w[i] + w[j], 1e-12))[:, None] * d
-        dx = np.zeros_like(x)
-        np.add.at(dx, i, s * w[i][:, None])
-        np.add.at(dx, j, -s * w[j][:, None])
-        x += omega * dx / count
-    return x
