@@ -6,7 +6,7 @@ bash infra/gpu/session_wait.sh ${1:-420}
 export PYTHONPATH=/root/site:/root/repo PYTHONUNBUFFERED=1 HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1
 cd /root/repo; mkdir -p /root/bench
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee /root/bench/card.txt
-python3 -m benchmarks.train --preset small paper --batch 64 --steps 10 --compile --json /root/bench/train.json 2>&1 | tail -8
+python3 -m benchmarks.train --preset small paper --batch 64 --steps 10 ${TRAIN_BENCH_FLAGS---compile} --json /root/bench/train.json 2>&1 | tail -8
 python3 -m benchmarks.sample --model /root/run/model --devices cuda --cuda-batch 256 --repeats 1 --json /root/bench/sample.json 2>&1 | tail -12
 python3 -m dresscode.evaluate.sewinggpt_eval /root/run/model --tokens /root/carry/tokens --out /root/bench/eval --device cuda --batch 256 2>&1 | tail -30
 python3 -m benchmarks.texture --model /root/texrun --devices cuda --text-cache /root/carry/texcache/captions.safetensors --json /root/bench/texture.json 2>&1 | tail -6
