@@ -71,17 +71,15 @@ class TrainConfig:
     init: str | None = None           # start from this model folder's weights (its architecture, a new schedule)
 
     def model_config(self, text_dim: int):
-        if self.init:
-            from dresscode.sewinggpt.model import SewingGPTConfig
+        changes = {**self.model_overrides, **({} if self.dropout is None else {"dropout": self.dropout})}
+        if not self.init:
+            return preset(self.preset, **{"text_dim": text_dim, **changes})
+        from dresscode.sewinggpt.model import SewingGPTConfig
 
-            base = SewingGPTConfig.from_dict(ckpt.read_config(self.init)["model"])
-            if base.text_dim != text_dim:
-                raise ckpt.CheckpointError(f"{self.init}: text dim {base.text_dim}, the text encoder gives {text_dim}")
-            return base.with_(**self.model_overrides, **({} if self.dropout is None else {"dropout": self.dropout}))
-        changes = {"text_dim": text_dim, **self.model_overrides}
-        if self.dropout is not None:
-            changes["dropout"] = self.dropout
-        return preset(self.preset, **changes)
+        base = SewingGPTConfig.from_dict(ckpt.read_config(self.init)["model"])
+        if base.text_dim != text_dim:
+            raise ckpt.CheckpointError(f"{self.init}: text dim {base.text_dim}, the text encoder gives {text_dim}")
+        return base.with_(**changes)
 
 
 # --- setup ---------------------------------------------------------------------------------------
