@@ -313,13 +313,40 @@ def _leg_sections(body_vertices: np.ndarray, ys: np.ndarray, side: float, cx: fl
     return centres, np.interp(ys, ys[ok], radii[ok])
 
 
+def _outline_extents(garment: GarmentMesh, panel: str, v: np.ndarray, ys: np.ndarray, centres: np.ndarray,
+                     tangent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where the outline of ``panel`` crosses each height ``ys`` (r,), as positions along ``tangent``
+    from the leg's centre at that height: (lo (r,), hi (r,)) m, held constant past the panel's ends.
+
+    The outline, not the vertices of a 2 cm row: a row's vertices miss the corners of a curved or
+    slanted hem (rows of the old way were up to 4 cm narrow there, so the two panels' arcs overlapped
+    by as much at the hem and sewed through each other)."""
+    ring = np.concatenate([garment.edge_vertices[(panel, e)][:-1] for e in
+                           sorted(e for p, e in garment.edge_vertices if p == panel)])
+    y = v[ring, 1]
+    t = ((v[ring][:, [0, 2]] - _at(ys, centres, y)) @ tangent[[0, 2]])
+    y0, y1, t0, t1 = y, np.roll(y, -1), t, np.roll(t, -1)
+    lo, hi = np.full(len(ys), np.nan), np.full(len(ys), np.nan)
+    for i, h in enumerate(ys):
+        cross = (np.minimum(y0, y1) <= h + 1e-9) & (np.maximum(y0, y1) >= h - 1e-9)
+        if not cross.any():
+            continue
+        dy = y1[cross] - y0[cross]
+        f = np.where(np.abs(dy) > 1e-12, (h - y0[cross]) / np.where(np.abs(dy) > 1e-12, dy, 1.0), 0.0)
+        tc = np.concatenate([t0[cross] + np.clip(f, 0, 1) * (t1[cross] - t0[cross]), t1[cross][np.abs(dy) <= 1e-12]])
+        lo[i], hi[i] = tc.min(), tc.max()
+    ok = ~np.isnan(lo)
+    return np.interp(ys, ys[ok], lo[ok]), np.interp(ys, ys[ok], hi[ok])
+
+
 def _at(ys: np.ndarray, table: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Rows ``table`` (r, d) sampled at heights ``ys`` (r,), linearly interpolated at ``y`` (k,) -> (k, d)."""
     return np.stack([np.interp(y, ys, table[:, d]) for d in range(table.shape[1])], axis=1)
 
 
 def wrap_leg_panels(garment: GarmentMesh, body_vertices: np.ndarray, crotch_y: float, *, blend: float = 0.25,
-                    clearance: float = 0.02, row: float = 0.02, knee_y: float | None = None) -> GarmentMesh:
+                    clearance: float = 0.02, row: float = 0.02, knee_y: float | None = None,
+                    shorts_above_knee: float = 0.10) -> GarmentMesh:
     """Curve the leg panels of trousers around the body's legs before sewing (a new GarmentMesh).
 
     The flat placement puts a leg's front panel in front of the thigh and its back panel behind;
@@ -331,8 +358,10 @@ def wrap_leg_panels(garment: GarmentMesh, body_vertices: np.ndarray, crotch_y: f
     leg's radius + ``clearance``, its centre moved out so that the arc keeps ``clearance`` off the
     body's middle (the other leg's arc). The seams then start at the sides of the leg, cm apart.
     Rows keep their lengths (rolled onto a cylinder); the wrap fades in over ``blend`` m below the
-    crotch, so the seat and the crotch keep the flat placement. Legs that end above ``knee_y`` (shorts)
-    stay flat: they sew flat (and a wrapped jumpsuit's shorts did not). ``body_vertices`` (n, 3) m."""
+    crotch, so the seat and the crotch keep the flat placement. Legs that end more than
+    ``shorts_above_knee`` m above ``knee_y`` (shorts) stay flat: they sew flat (and a wrapped jumpsuit's
+    shorts did not); legs ending just above the knee did not sew flat (the hem's inseam caught on the
+    knee, 7-8 cm open). ``body_vertices`` (n, 3) m."""
     tubes = leg_tubes(garment, crotch_y)
     if not tubes:
         return garment
@@ -347,7 +376,7 @@ def wrap_leg_panels(garment: GarmentMesh, body_vertices: np.ndarray, crotch_y: f
         if side == 0 or (side * x < -0.02).any():  # a leg crosses the centre: not one leg, keep it flat
             continue
         low = min(float(v[m, 1].min()) for m in legs)
-        if knee_y is not None and low > knee_y:
+        if knee_y is not None and low > knee_y + shorts_above_knee:
             continue
         ys = np.arange(low, crotch_y + row, row)
         centres, radii = _leg_sections(body_vertices, ys, side, cx, 0.5 * row)
@@ -361,23 +390,23 @@ def wrap_leg_panels(garment: GarmentMesh, body_vertices: np.ndarray, crotch_y: f
             if normal[[0, 2]] @ (pts.mean(0)[[0, 2]] - centres[mid]) < 0:
                 normal = -normal
             tangent = np.cross(up, normal)
-            t = (v[leg][:, [0, 2]] - _at(ys, centres, v[leg, 1])) @ tangent[[0, 2]]  # (k,) across the panel
-            rows = np.clip(np.round((v[leg, 1] - low) / row).astype(int), 0, len(ys) - 1)
-            lo, hi = np.full(len(ys), np.nan), np.full(len(ys), np.nan)
-            for r in np.unique(rows):
-                lo[r], hi[r] = t[rows == r].min(), t[rows == r].max()
-            ok = ~np.isnan(lo)
-            lo, hi = np.interp(ys, ys[ok], lo[ok]), np.interp(ys, ys[ok], hi[ok])
+            lo, hi = _outline_extents(garment, garment.panel_names[int(garment.vertex_panel[m.argmax()])], v,
+                                      ys, centres, tangent)
             frames.append((normal, tangent))
             extents.append((lo, hi))
         width = sum(hi - lo for lo, hi in extents)
         radius = np.maximum(width / (2.0 * np.pi), radii + clearance)  # (r,)
         # a wide leg's arc would cross the body's middle into the other leg's: move it outwards
+        measured = centres.copy()  # the panels' extents (lo, hi) were measured from these centres
         centres[:, 0] = cx + side * np.maximum(side * (centres[:, 0] - cx), radius + clearance)
         for leg, (normal, tangent), (lo, hi) in zip(legs, frames, extents):
             y = v[leg, 1]
             c, r = _at(ys, centres, y), np.interp(y, ys, radius)  # (k, 2) leg centre (x, z), (k,) arc radius
-            angle = ((v[leg][:, [0, 2]] - c) @ tangent[[0, 2]] - np.interp(y, ys, 0.5 * (lo + hi))) / r  # (k,)
+            # the angle from the panel's middle, in the frame the extents were measured in: measuring it
+            # from the moved centre turned both panels of a wide leg towards the inseam (they overlapped
+            # there by the move / radius, 20 degrees on wide legs, and sewed through each other)
+            t = (v[leg][:, [0, 2]] - _at(ys, measured, y)) @ tangent[[0, 2]]
+            angle = (t - np.interp(y, ys, 0.5 * (lo + hi))) / r  # (k,)
             arc = c + r[:, None] * (np.sin(angle)[:, None] * tangent[[0, 2]] + np.cos(angle)[:, None] * normal[[0, 2]])
             w = np.clip((crotch_y - y) / blend, 0.0, 1.0)
             w = (w * w * (3.0 - 2.0 * w))[:, None]  # smoothstep: no kink where the wrap starts

@@ -122,13 +122,19 @@ def test_trouser_legs_wrap_around_the_legs(library_patterns):
     crotch, knee = float(body.landmarks["crotch"][1]), float(body.landmarks["knee_left"][1])
     template = Template.from_spec(templates_for()["pants"], name="pants")
     rng = np.random.default_rng(0)
-    g = next(g for g in (mesh_pattern(template.sample(rng).pattern, edge_cm=3.0) for _ in range(20))
-             if g.vertices[:, 1].min() < knee)  # full-length trousers (shorts stay flat)
-    assert len(leg_tubes(g, crotch)) == 2
-    w = wrap_leg_panels(g, np.asarray(body.vertices), crotch, knee_y=knee)
-    leg = g.vertices[g.seam_pairs[:, 0], 1] < crotch - 0.3  # pairs fully wrapped
-    gap = lambda m: np.linalg.norm(m.vertices[m.seam_pairs[leg, 0]] - m.vertices[m.seam_pairs[leg, 1]], axis=1)
-    assert gap(w).max() < 0.5 * gap(g).min()  # the seams start at the sides of the leg, not across it
+    ankle = float(body.landmarks["ankle_left"][1])
+    long_legs = [g for g in (mesh_pattern(template.sample(rng).pattern, edge_cm=3.0) for _ in range(12))
+                 if g.vertices[:, 1].min() < knee][:4]  # full-length trousers (shorts stay flat)
+    assert len(long_legs) >= 3
+    for g in long_legs:  # wide legs among them: their arcs are moved out from the body's middle
+        assert len(leg_tubes(g, crotch)) == 2
+        w = wrap_leg_panels(g, np.asarray(body.vertices), crotch, knee_y=knee)
+        y = g.vertices[g.seam_pairs[:, 0], 1]
+        leg = (y < crotch - 0.3) & (y > ankle + 0.03)  # pairs fully wrapped, above the foot
+        gap = lambda m: np.linalg.norm(m.vertices[m.seam_pairs[leg, 0]] - m.vertices[m.seam_pairs[leg, 1]], axis=1)
+        # the front and back arcs meet at the seams (they had overlapped by 4-11 cm on wide legs and at
+        # slanted hems, and sewed through each other)
+        assert gap(w).max() < 0.01 < gap(g).min()
     tee = mesh_pattern(library_patterns["tshirt"], edge_cm=3.0)
     assert wrap_leg_panels(tee, np.asarray(body.vertices), crotch, knee_y=knee) is tee
 
