@@ -327,13 +327,14 @@ def _outline_extents(garment: GarmentMesh, panel: str, v: np.ndarray, ys: np.nda
     t = ((v[ring][:, [0, 2]] - _at(ys, centres, y)) @ tangent[[0, 2]])
     y0, y1, t0, t1 = y, np.roll(y, -1), t, np.roll(t, -1)
     lo, hi = np.full(len(ys), np.nan), np.full(len(ys), np.nan)
+    level = np.abs(y1 - y0) <= 1e-12  # horizontal segments: both ends count
     for i, h in enumerate(ys):
         cross = (np.minimum(y0, y1) <= h + 1e-9) & (np.maximum(y0, y1) >= h - 1e-9)
         if not cross.any():
             continue
-        dy = y1[cross] - y0[cross]
-        f = np.where(np.abs(dy) > 1e-12, (h - y0[cross]) / np.where(np.abs(dy) > 1e-12, dy, 1.0), 0.0)
-        tc = np.concatenate([t0[cross] + np.clip(f, 0, 1) * (t1[cross] - t0[cross]), t1[cross][np.abs(dy) <= 1e-12]])
+        s, e = cross & ~level, cross & level
+        f = np.clip((h - y0[s]) / (y1[s] - y0[s]), 0.0, 1.0)
+        tc = np.concatenate([t0[s] + f * (t1[s] - t0[s]), t0[e], t1[e]])
         lo[i], hi[i] = tc.min(), tc.max()
     ok = ~np.isnan(lo)
     return np.interp(ys, ys[ok], lo[ok]), np.interp(ys, ys[ok], hi[ok])
@@ -381,7 +382,7 @@ def wrap_leg_panels(garment: GarmentMesh, body_vertices: np.ndarray, crotch_y: f
         ys = np.arange(low, crotch_y + row, row)
         centres, radii = _leg_sections(body_vertices, ys, side, cx, 0.5 * row)
         frames, extents = [], []
-        for m, leg in zip(masks, legs):
+        for panel, m, leg in zip(tube, masks, legs):
             pts = v[m]
             normal = np.linalg.svd(pts - pts.mean(0))[2][2]
             normal = normal - normal[1] * up  # panels hang vertically: keep the normal horizontal
@@ -390,8 +391,7 @@ def wrap_leg_panels(garment: GarmentMesh, body_vertices: np.ndarray, crotch_y: f
             if normal[[0, 2]] @ (pts.mean(0)[[0, 2]] - centres[mid]) < 0:
                 normal = -normal
             tangent = np.cross(up, normal)
-            lo, hi = _outline_extents(garment, garment.panel_names[int(garment.vertex_panel[m.argmax()])], v,
-                                      ys, centres, tangent)
+            lo, hi = _outline_extents(garment, garment.panel_names[panel], v, ys, centres, tangent)
             frames.append((normal, tangent))
             extents.append((lo, hi))
         width = sum(hi - lo for lo, hi in extents)

@@ -6,10 +6,7 @@ set -uo pipefail
 bash infra/gpu/session_wait.sh ${1:-420}
 export PYTHONPATH=/root/site:/root/repo PYTHONUNBUFFERED=1 HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1
 cd /root/repo; mkdir -p /root/bench
-# the models first: what is under $OUT comes back even when the call runs out of time
-tar -C /root/run -cf $OUT/sewinggpt.tar model loss.png metrics.parquet summary.json
-tar -C /root/texrun -cf $OUT/texture_unet.tar unet.safetensors
-tar -C /root/texrun --exclude ./train_state --exclude ./unet.safetensors -cf $OUT/texture_rest.tar .
+bash infra/gpu/pack_models.sh  # the models first
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee /root/bench/card.txt
 timeout ${BENCH_LIMIT:-180} python3 -m dresscode.evaluate.sewinggpt_eval /root/run/model --tokens /root/carry/tokens --out /root/bench/eval --device cuda --batch 256 2>&1 | tail -30
 timeout ${BENCH_LIMIT:-180} python3 -m benchmarks.train --preset small paper --batch 64 --steps 10 ${TRAIN_BENCH_FLAGS---compile} --json /root/bench/train.json 2>&1 | tail -8

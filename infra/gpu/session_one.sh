@@ -5,14 +5,8 @@
 # the next call is session_finish.sh. No drape wheels travel: the drape GPU figures need the long session.
 #   bash infra/gpu/session_one.sh SEWINGGPT_MINUTES_PER_CHUNK TEXTURE_MINUTES
 set -euo pipefail
-CHUNK=${1:-4}; TEX=${2:-6}; C=.carry/one
-mkdir -p /root/site /root/carry/minilm16 /root/carry/texcache /root/logs /root/stash
-python3 -m pip install -q --no-index --no-deps --no-compile --target /root/site $C/gpu1/*.whl
-cp -r $C/tokens /root/carry/
-cp $C/minilm16/* /root/carry/minilm16/ && gunzip -f /root/carry/minilm16/model.safetensors.gz
-gunzip -c $C/texcache/captions.safetensors.gz > /root/carry/texcache/captions.safetensors
-rm -rf /root/repo && mkdir /root/repo && cp -r dresscode benchmarks infra /root/repo/
-cd /root/repo
+CHUNK=${1:-4}; TEX=${2:-6}
+source infra/gpu/unpack_one.sh
 setsid nohup bash infra/gpu/train_sewinggpt.sh /root/carry/tokens "$CHUNK" > /root/logs/sewinggpt.log 2>&1 < /dev/null &
 setsid nohup bash infra/gpu/train_texture.sh "$TEX" > /root/logs/texture.log 2>&1 < /dev/null &
 sleep 45
