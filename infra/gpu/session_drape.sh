@@ -17,4 +17,6 @@ python3 -c "import warp as wp; wp.init(); print('warp', wp.__version__, wp.get_c
 timeout "$LIMIT" python3 -m benchmarks.drape --per-category "$PER" --device cuda --workers "$WORKERS" --skip-baseline \
   --rows "$OUT/drape_rows.jsonl" --report "$OUT/drape_report.json"
 echo "drape exit $?"
+# whatever the training jobs have written so far comes back too, in case the machine is lost before call 5
+(cd /root/repo && bash infra/gpu/pack_models.sh 2>&1 | tail -2) || true
 for f in /root/logs/*.log; do echo "== $f"; tail -3 "$f"; done
