@@ -6,6 +6,9 @@ tokens valid there (:class:`Grammar`):
 - values in the slot's range (flags C..C+1; rotation, translation, stitch tags C..2000; edges 0..2000);
 - an edge's start x may be PAD from the 4th edge on (>= 3 real edges per panel); once it is, the
   rest of the panel's edge slots and the stitch tags and flags of the padded edges are PAD, forced;
+- a panel's start vertices are distinct: an edge's start y may not repeat the start y of an earlier
+  edge of the panel with the same start x (a repeated vertex is a zero-length edge, or two edges
+  starting at one point, and the closing edge back to the first vertex is never zero-length);
 - END only at a panel boundary after at least ``min_panels`` (1) panels, and forced after ``max_panels``;
 - after END, PAD (the sequence is done).
 
@@ -66,7 +69,8 @@ class SampleConfig:
 class Grammar:
     """Which tokens are valid at each position, given what each sequence of the batch sampled so far.
 
-    State per sequence: ``edges`` (real edges of the current panel, -1 while still open) and ``done``.
+    State per sequence: ``edges`` (real edges of the current panel, -1 while still open), the start
+    vertex tokens ``vx``, ``vy`` (B, K) of the current panel's edges so far, and ``done``.
     Positions are absolute (0 = START); all sequences of a batch are at the same position.
     """
 
@@ -80,6 +84,15 @@ class Grammar:
         self.values = values.to(self.device)  # (119, V) the value range of each in-panel slot
         self.edges = torch.full((batch,), -1, dtype=torch.long, device=self.device)
         self.done = torch.zeros(batch, dtype=torch.bool, device=self.device)
+        self.vx = torch.full((batch, K), -1, dtype=torch.long, device=self.device)
+        self.vy = torch.full((batch, K), -1, dtype=torch.long, device=self.device)
+
+    @staticmethod
+    def coordinate(param: int, edge: int) -> int:
+        """0 for an edge's start x, 1 for its start y, -1 for anything else."""
+        if edge < 0 or param >= R_OFF or (param - E_OFF) % 4 > 1:
+            return -1
+        return (param - E_OFF) % 4
 
     @staticmethod
     def where(position: int) -> tuple[int, int, int, bool]:
@@ -110,6 +123,13 @@ class Grammar:
             padded = (self.edges >= 0) & (edge >= self.edges)  # (B,) the panel ended before this edge
             allowed &= ~padded[:, None]
             allowed[:, PAD] = padded | (is_x and edge >= 3) & (self.edges < 0)
+            if edge >= 1 and self.coordinate(param, edge) == 1:  # no repeated start vertex in a panel
+                x = self.vx[:, edge:edge + 1]
+                same_x = (self.vx[:, :edge] == x) & (x != PAD)  # (B, edge); padded edges repeat PAD freely
+                seen = torch.where(same_x, self.vy[:, :edge], START)     # START: a harmless index, never valid here
+                repeated = torch.zeros_like(allowed).scatter_(1, seen, True)
+                repeated[:, START] = False
+                allowed &= ~repeated
         allowed &= ~self.done[:, None]  # done: PAD only (no boolean indexing: it would sync a GPU)
         allowed[:, PAD] |= self.done
         return allowed
@@ -117,12 +137,17 @@ class Grammar:
     def advance(self, position: int, tokens: torch.Tensor) -> None:
         """Record the tokens (B,) placed at ``position``."""
         param, _, edge, is_x = self.where(position)
+        axis = self.coordinate(param, edge)
+        if axis == 0:
+            self.vx[:, edge] = tokens
+        elif axis == 1:
+            self.vy[:, edge] = tokens
         if is_x:
             self.edges = torch.where((self.edges < 0) & (tokens == PAD), edge, self.edges)
         if param == R_OFF - 1:
             self.edges = torch.where(self.edges < 0, K, self.edges)
         if param == PANEL_TOKENS - 1:
-            self.edges = torch.full_like(self.edges, -1)
+            self.edges = torch.full_like(self.edges, -1)  # vx, vy: edge e's slot is rewritten before e + 1 reads it
         self.done |= tokens == END
 
     def replay(self, tokens: torch.Tensor) -> None:

@@ -149,6 +149,23 @@ def test_grammar_random_walk_is_always_well_formed():
     assert len(edge_counts) > 2
 
 
+def test_grammar_forbids_a_repeated_start_vertex_in_a_panel():
+    """A vertex equal to an earlier one of its panel would be a zero-length edge: never sampled."""
+    grammar = Grammar(2, "cpu", max_panels=2)
+    walk = {1: 1000, 2: 1000, 3: 1000, 4: 1000, 5: 1000}  # edge 0 starts at (1000, 1000); edge 1 at x 1000
+    for position, token in walk.items():
+        grammar.advance(position, torch.tensor([token, 1000 + position]))  # row 1: other x values
+    allowed = grammar.allowed(6)  # edge 1's start y
+    assert not allowed[0, 1000] and allowed[0, 999] and allowed[0, 1001]
+    assert allowed[1, 1000]  # row 1's edge 1 starts at another x
+    grammar.advance(6, torch.tensor([1001, 1000]))
+    for position in (7, 8, 9):
+        grammar.advance(position, torch.tensor([1000, 1000]))  # edge 1's control point, edge 2's x = 1000
+    allowed = grammar.allowed(10)  # edge 2's start y: both earlier vertices of row 0 sit at x 1000
+    assert not allowed[0, 1000] and not allowed[0, 1001] and allowed[0, 1002]
+    assert int((~allowed[0]).sum()) == int((~grammar.values[9]).sum()) + 2  # only those two more
+
+
 def test_sampling_cache_and_no_cache_agree_and_every_sequence_decodes(trained):
     sampler = PatternSampler.from_dir(trained / "model", device="cpu")
     greedy = SampleConfig(temperature=0.0, max_panels=3)
