@@ -99,7 +99,7 @@ class Grammar:
         """(param, panel, edge or -1, is the edge's start x) of an absolute position >= 1."""
         param, panel = (position - 1) % PANEL_TOKENS, (position - 1) // PANEL_TOKENS
         edge = int(PANEL_EDGE[param])
-        return param, panel, edge, (edge >= 0 and param < R_OFF and (param - E_OFF) % 4 == 0)
+        return param, panel, edge, Grammar.coordinate(param, edge) == 0
 
     def forced(self, position: int) -> torch.Tensor:
         """(B,) the token forced at ``position`` for each sequence, or -1 where there is a choice."""
@@ -126,10 +126,8 @@ class Grammar:
             if edge >= 1 and self.coordinate(param, edge) == 1:  # no repeated start vertex in a panel
                 x = self.vx[:, edge:edge + 1]
                 same_x = (self.vx[:, :edge] == x) & (x != PAD)  # (B, edge); padded edges repeat PAD freely
-                seen = torch.where(same_x, self.vy[:, :edge], START)     # START: a harmless index, never valid here
-                repeated = torch.zeros_like(allowed).scatter_(1, seen, True)
-                repeated[:, START] = False
-                allowed &= ~repeated
+                hits = torch.zeros(allowed.shape, dtype=torch.long, device=self.device)
+                allowed &= hits.scatter_add_(1, self.vy[:, :edge], same_x.long()) == 0  # y values seen at this x
         allowed &= ~self.done[:, None]  # done: PAD only (no boolean indexing: it would sync a GPU)
         allowed[:, PAD] |= self.done
         return allowed

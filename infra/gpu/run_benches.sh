@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# On the GPU machine, sourced by session_single.sh and session_finish.sh after the models are packed:
+# the GPU sample benchmark, the held-out evaluation, the texture benchmark (when a texture model was
+# trained), the training-throughput benchmark (TRAIN_BENCH_FLAGS, e.g. --compile) and, where
+# session_drape.sh installed warp, one drape process alone; each at most LIMIT s. bench.tar in $OUT is
+# rewritten after every step, so a call cut short still brings back each report finished before.
+save() { cp /root/logs/*.log /root/bench/ 2>/dev/null; tar -C /root/bench -cf "$OUT/bench.tar" .; }
+nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee /root/bench/card.txt
+timeout "$LIMIT" python3 -m benchmarks.sample --model /root/run/model --devices cuda --cuda-batch 256 \
+  --repeats 1 --json /root/bench/sample.json 2>&1 | tail -12; save
+timeout "$LIMIT" python3 -m dresscode.evaluate.sewinggpt_eval /root/run/model --tokens /root/carry/tokens \
+  --out /root/bench/eval --device cuda --batch 256 2>&1 | tail -30; save
+[ -d /root/texrun ] && timeout "$LIMIT" python3 -m benchmarks.texture --model /root/texrun --devices cuda \
+  --text-cache /root/carry/texcache/captions.safetensors --json /root/bench/texture.json 2>&1 | tail -6; save
+timeout "$LIMIT" python3 -m benchmarks.train --preset small paper --batch 64 --steps 10 ${TRAIN_BENCH_FLAGS:-} \
+  --json /root/bench/train.json 2>&1 | tail -8; save
+[ -d /root/site/warp ] && timeout 120 python3 -m benchmarks.drape --per-category 2 --categories t-shirt --device cuda \
+  --skip-baseline --report /root/bench/drape_single.json 2>&1 | tail -8; save
+ls -la "$OUT"
