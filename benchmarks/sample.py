@@ -20,6 +20,7 @@ import sys
 import time
 from dataclasses import replace
 from pathlib import Path
+from types import SimpleNamespace
 
 import torch
 
@@ -31,14 +32,16 @@ PROMPTS = ["a t-shirt, short sleeves, hip length", "a knee-length skirt, a-line"
 
 
 def build(args, device: torch.device):
-    """(model, memory factory, config): a trained model folder, or a random one with random caption states."""
+    """(model, memory factory, config, stats): a trained model folder, or a random one with random caption
+    states (and unit edge statistics, so that the outline guard's cost is in the timings either way)."""
     dtype = torch.bfloat16 if device.type == "cuda" else torch.float32
     if args.model:
         from dresscode.sewinggpt.sample import PatternSampler
 
         sampler = PatternSampler.from_dir(args.model, device=str(device), dtype=str(dtype).split(".")[1])
         config = SampleConfig(max_panels=args.max_panels or 30)
-        return sampler.model, lambda b: sampler.memory([PROMPTS[i % len(PROMPTS)] for i in range(b)], config.guidance), config
+        return (sampler.model, lambda b: sampler.memory([PROMPTS[i % len(PROMPTS)] for i in range(b)], config.guidance),
+                config, sampler.stats)
     torch.manual_seed(0)
     model = SewingGPT(preset(args.preset)).to(device=device, dtype=dtype).eval()
 
@@ -47,27 +50,30 @@ def build(args, device: torch.device):
         states = torch.randn(b, 12, model.config.text_dim, generator=g).to(device)
         return model.prepare(states, torch.ones(b, 12, dtype=torch.bool, device=device)), False
 
-    return model, memory, SampleConfig(max_panels=args.panels, guidance=1.0)
+    unit = SimpleNamespace(edge_mean=[0.0, 0.0, 0.5, 0.0], edge_std=[10.0, 10.0, 0.1, 0.1])
+    return model, memory, SampleConfig(max_panels=args.panels, guidance=1.0), unit
 
 
-def timed(model, memory, guided, batch, config, seed, device) -> tuple[float, dict, torch.Tensor]:
+def timed(model, memory, guided, batch, config, seed, device, stats=None) -> tuple[float, dict, torch.Tensor]:
     sync = torch.cuda.synchronize if device.type == "cuda" else (lambda: None)
     generator = torch.Generator(device=device).manual_seed(seed)
     sync()
     t0 = time.perf_counter()
-    _, lengths, counters = sample_tokens(model, memory, batch, config=config, generator=generator, guided=guided)
+    _, lengths, counters = sample_tokens(model, memory, batch, config=config, generator=generator, guided=guided,
+                                         stats=stats)
     sync()
     return time.perf_counter() - t0, counters, lengths
 
 
 def run_device(args, device: torch.device) -> list[dict]:
-    model, make_memory, base = build(args, device)
+    model, make_memory, base, stats = build(args, device)
     batches = [1, args.batch if device.type == "cpu" else args.cuda_batch]
-    variants = [("kv-cache", base), ("kv-cache, no fast-forward", replace(base, fast_forward=False)),
+    variants = [("kv-cache", base), ("kv-cache, no outline guard", replace(base, no_crossing=False)),
+                ("kv-cache, no fast-forward", replace(base, fast_forward=False)),
                 ("no cache (baseline)", replace(base, use_cache=False))]
     rows = []
     memory1, guided = make_memory(1)
-    timed(model, memory1, guided, 1, replace(base, max_panels=1), 0, device)  # warm-up (allocator, kernels)
+    timed(model, memory1, guided, 1, replace(base, max_panels=1), 0, device, stats)  # warm-up (allocator, kernels)
     for batch in batches:
         memory, guided = make_memory(batch)
         base_time = None
@@ -77,7 +83,7 @@ def run_device(args, device: torch.device) -> list[dict]:
                 continue
             seconds = []
             for r in range(args.repeats):
-                s, counters, lengths = timed(model, memory, guided, batch, config, r, device)
+                s, counters, lengths = timed(model, memory, guided, batch, config, r, device, stats)
                 seconds.append(s)
             s = min(seconds)
             results.append((label, s, counters, lengths))

@@ -216,6 +216,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--temperature", type=float, default=SampleConfig.temperature)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int)
+    ap.add_argument("--allow-crossing", action="store_true",
+                    help="sample without the outline guard (SampleConfig.no_crossing off), for comparison")
     args = ap.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -225,7 +227,7 @@ def main(argv: list[str] | None = None) -> int:
     from tqdm import tqdm
 
     bar = tqdm(total=len(prompts) * args.samples, unit="pattern", desc="held-out")
-    config = SampleConfig(guidance=args.guidance, temperature=args.temperature)
+    config = SampleConfig(guidance=args.guidance, temperature=args.temperature, no_crossing=not args.allow_crossing)
     summary, rows = evaluate(sampler, prompts, refs, samples=args.samples, seed=args.seed, batch=args.batch,
                              config=config, progress=lambda done, total: bar.update(done - bar.n))
     bar.close()

@@ -9,6 +9,9 @@ tokens valid there (:class:`Grammar`):
 - a panel's start vertices are distinct: an edge's start y may not repeat the start y of an earlier
   edge of the panel with the same start x (a repeated vertex is a zero-length edge, or two edges
   starting at one point, and the closing edge back to the first vertex is never zero-length);
+- with the shards' statistics, a panel's outline does not cross itself: a start vertex whose edge
+  would cross an earlier edge is masked, and so is PAD where the closing edge would
+  (:mod:`dresscode.sewinggpt.outline`);
 - END only at a panel boundary after at least ``min_panels`` (1) panels, and forced after ``max_panels``;
 - after END, PAD (the sequence is done).
 
@@ -34,6 +37,7 @@ import numpy as np
 import torch
 
 from dresscode.sewinggpt.model import SewingGPT, TextMemory
+from dresscode.sewinggpt.outline import OutlineGuard
 from dresscode.tokens.format import (
     E_OFF,
     END,
@@ -61,6 +65,7 @@ class SampleConfig:
     fast_forward: bool = True     # feed runs of forced tokens in one model call
     max_attempts: int = 4         # draws per pattern; a pattern failing validation is drawn again
     validate: bool = True         # check decoded patterns (dresscode.pattern.validate)
+    no_crossing: bool = True      # mask vertices whose edge would cross the panel's outline (outline.py)
 
 
 # --- the grammar ---------------------------------------------------------------------------------
@@ -69,13 +74,15 @@ class SampleConfig:
 class Grammar:
     """Which tokens are valid at each position, given what each sequence of the batch sampled so far.
 
-    State per sequence: ``edges`` (real edges of the current panel, -1 while still open), the start
-    vertex tokens ``vx``, ``vy`` (B, K) of the current panel's edges so far, and ``done``.
-    Positions are absolute (0 = START); all sequences of a batch are at the same position.
+    State per sequence: ``edges`` (real edges of the current panel, -1 while still open), the edge
+    tokens ``edge_tokens`` (B, K, 4: start x, y, control cx, cy) of the current panel so far, and
+    ``done``. Positions are absolute (0 = START); all sequences of a batch are at the same position.
+    With an :class:`OutlineGuard`, :meth:`refine` also keeps each panel's outline from crossing itself.
     """
 
-    def __init__(self, batch: int, device: torch.device | str, *, max_panels: int = MAX_PANELS, min_panels: int = 1):
-        self.batch, self.device, self.max_panels = batch, torch.device(device), max_panels
+    def __init__(self, batch: int, device: torch.device | str, *, max_panels: int = MAX_PANELS, min_panels: int = 1,
+                 outline: OutlineGuard | None = None):
+        self.batch, self.device, self.max_panels, self.outline = batch, torch.device(device), max_panels, outline
         self.min_panels = max(1, min(min_panels, max_panels))
         values = torch.zeros(PANEL_TOKENS, VOCAB_SIZE, dtype=torch.bool)
         for param, slot in enumerate(PANEL_SLOTS):
@@ -84,13 +91,13 @@ class Grammar:
         self.values = values.to(self.device)  # (119, V) the value range of each in-panel slot
         self.edges = torch.full((batch,), -1, dtype=torch.long, device=self.device)
         self.done = torch.zeros(batch, dtype=torch.bool, device=self.device)
-        self.vx = torch.full((batch, K), -1, dtype=torch.long, device=self.device)
-        self.vy = torch.full((batch, K), -1, dtype=torch.long, device=self.device)
+        self.edge_tokens = torch.full((batch, K, 4), -1, dtype=torch.long, device=self.device)
+        self.vx, self.vy = self.edge_tokens[..., 0], self.edge_tokens[..., 1]  # views
 
     @staticmethod
     def coordinate(param: int, edge: int) -> int:
-        """0 for an edge's start x, 1 for its start y, -1 for anything else."""
-        if edge < 0 or param >= R_OFF or (param - E_OFF) % 4 > 1:
+        """0 for an edge's start x, 1 for its start y, 2 and 3 for its control point, -1 for anything else."""
+        if edge < 0 or param >= R_OFF:
             return -1
         return (param - E_OFF) % 4
 
@@ -123,6 +130,8 @@ class Grammar:
             padded = (self.edges >= 0) & (edge >= self.edges)  # (B,) the panel ended before this edge
             allowed &= ~padded[:, None]
             allowed[:, PAD] = padded | (is_x and edge >= 3) & (self.edges < 0)
+            if self.outline is not None and is_x and edge >= 3:  # PAD closes the panel: not across itself
+                allowed[:, PAD] &= padded | ~self.outline.close_mask(self.edge_tokens, edge)
             if edge >= 1 and self.coordinate(param, edge) == 1:  # no repeated start vertex in a panel
                 x = self.vx[:, edge:edge + 1]
                 same_x = (self.vx[:, :edge] == x) & (x != PAD)  # (B, edge); padded edges repeat PAD freely
@@ -132,14 +141,19 @@ class Grammar:
         allowed[:, PAD] |= self.done
         return allowed
 
+    def refine(self, position: int, logits: torch.Tensor, allowed: torch.Tensor) -> torch.Tensor:
+        """``allowed`` less the likely start y tokens whose edge would cross the outline (needs the guard)."""
+        param, _, edge, _ = self.where(position)
+        if self.outline is None or self.coordinate(param, edge) != 1:
+            return allowed
+        return self.outline.vertex_mask(self.edge_tokens, edge, logits, allowed)
+
     def advance(self, position: int, tokens: torch.Tensor) -> None:
         """Record the tokens (B,) placed at ``position``."""
         param, _, edge, is_x = self.where(position)
         axis = self.coordinate(param, edge)
-        if axis == 0:
-            self.vx[:, edge] = tokens
-        elif axis == 1:
-            self.vy[:, edge] = tokens
+        if axis >= 0:
+            self.edge_tokens[:, edge, axis] = tokens
         if is_x:
             self.edges = torch.where((self.edges < 0) & (tokens == PAD), edge, self.edges)
         if param == R_OFF - 1:
@@ -180,16 +194,18 @@ def pick(logits: torch.Tensor, allowed: torch.Tensor, config: SampleConfig,
 @torch.no_grad()
 def sample_tokens(model: SewingGPT, memory: TextMemory, batch: int, *, config: SampleConfig = SampleConfig(),
                   prefix: torch.Tensor | None = None, generator: torch.Generator | None = None,
-                  guided: bool = False) -> tuple[torch.Tensor, torch.Tensor, dict]:
+                  guided: bool = False, stats=None) -> tuple[torch.Tensor, torch.Tensor, dict]:
     """Sample ``batch`` sequences; returns tokens (B, T) (PAD after END), lengths (B,) and counters.
 
     ``memory`` has B rows, or 2B with ``guided`` (conditional rows first, then unconditional ones).
     ``prefix`` (B, L0) or (L0,): START and whole or partial panels to continue from (completion).
+    ``stats`` (the shards' NormStats) lets ``config.no_crossing`` keep outlines from crossing themselves.
     """
     device = model.head.weight.device
     max_length = min(model.config.block_size, 2 + PANEL_TOKENS * config.max_panels)
     tokens = torch.full((batch, max_length), PAD, dtype=torch.long, device=device)
-    grammar = Grammar(batch, device, max_panels=config.max_panels, min_panels=config.min_panels)
+    outline = OutlineGuard.from_stats(stats, device) if config.no_crossing and stats is not None else None
+    grammar = Grammar(batch, device, max_panels=config.max_panels, min_panels=config.min_panels, outline=outline)
     if prefix is None:
         tokens[:, 0] = START
         position = 1
@@ -220,7 +236,7 @@ def sample_tokens(model: SewingGPT, memory: TextMemory, batch: int, *, config: S
         if guided:
             cond, uncond = logits[:batch], logits[batch:]
             logits = uncond + config.guidance * (cond - uncond)
-        chosen = pick(logits, grammar.allowed(position), config, generator)
+        chosen = pick(logits, grammar.refine(position, logits, grammar.allowed(position)), config, generator)
         chosen = torch.where(forced >= 0, forced, chosen)
         tokens[:, position] = chosen
         grammar.advance(position, chosen)
@@ -299,7 +315,7 @@ class PatternSampler:
         memory, guided = self.memory(prompts, config.guidance)
         generator = torch.Generator(device=self.device).manual_seed(int(seed))
         tokens, lengths, counters = sample_tokens(self.model, memory, len(prompts), config=config, prefix=prefix,
-                                                  generator=generator, guided=guided)
+                                                  generator=generator, guided=guided, stats=self.stats)
         tokens, lengths = tokens.cpu().numpy(), lengths.cpu().numpy()
         return [tokens[i, :lengths[i]].astype(np.int16) for i in range(len(prompts))], counters
 

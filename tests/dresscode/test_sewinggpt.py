@@ -166,6 +166,45 @@ def test_grammar_forbids_a_repeated_start_vertex_in_a_panel():
     assert int((~allowed[0]).sum()) == int((~grammar.values[9]).sum()) + 2  # only those two more
 
 
+def _walk_panel(grammar: Grammar, vertices: list[tuple[float, float]]) -> int:
+    """Advance one row through straight edges at ``vertices`` (cm, token = 1000 + 50 cm); next position."""
+    position = 1
+    for x, y in vertices:
+        for token in (1000 + round(50 * x), 1000 + round(50 * y), 1025, 1000):  # control (0.5, 0): straight
+            grammar.advance(position, torch.tensor([token]))
+            position += 1
+    return position
+
+
+def test_outline_guard_masks_a_vertex_whose_edge_would_cross_the_panel():
+    from dresscode.sewinggpt.outline import OutlineGuard
+
+    guard = OutlineGuard(np.zeros(4), np.ones(4))  # token t is (t - 1000) / 50 cm
+    grammar = Grammar(1, "cpu", outline=guard)
+    position = _walk_panel(grammar, [(0, 0), (10, 0), (10, 10)])
+    grammar.advance(position, torch.tensor([1000 + 250]))  # edge 3 starts at x = 5 cm
+    logits = torch.zeros(1, F.VOCAB_SIZE)
+    logits[0, 750], logits[0, 1250] = 10.0, 5.0  # y = -5 cm is the likeliest: edge 2 would cross edge 0
+    allowed = grammar.allowed(position + 1)
+    refined = grammar.refine(position + 1, logits, allowed)
+    assert allowed[0, 750] and not refined[0, 750] and refined[0, 1250]
+    assert int((allowed & ~refined).sum()) >= 1 and not (refined & ~allowed).any()
+    assert torch.equal(Grammar(1, "cpu").refine(position + 1, logits, allowed), allowed)  # no guard: unchanged
+
+
+def test_outline_guard_keeps_a_panel_from_closing_across_itself():
+    from dresscode.sewinggpt.outline import OutlineGuard
+
+    guard = OutlineGuard(np.zeros(4), np.ones(4))
+    bow_tie = Grammar(1, "cpu", outline=guard)
+    position = _walk_panel(bow_tie, [(0, 0), (10, 0), (0, 10), (10, 10)])  # closing (10,10)-(0,0) crosses edge 1
+    assert not bow_tie.allowed(position)[0, F.PAD]
+    square = Grammar(1, "cpu", outline=guard)
+    position = _walk_panel(square, [(0, 0), (10, 0), (10, 10), (0, 10)])
+    assert square.allowed(position)[0, F.PAD]
+    assert Grammar(1, "cpu").allowed(position)[0, F.PAD]  # without the guard PAD is allowed either way
+
+
 def test_sampling_cache_and_no_cache_agree_and_every_sequence_decodes(trained):
     sampler = PatternSampler.from_dir(trained / "model", device="cpu")
     greedy = SampleConfig(temperature=0.0, max_panels=3)
