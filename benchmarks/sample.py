@@ -33,7 +33,7 @@ PROMPTS = ["a t-shirt, short sleeves, hip length", "a knee-length skirt, a-line"
 
 def build(args, device: torch.device):
     """(model, memory factory, config, stats): a trained model folder, or a random one with random caption
-    states (and unit edge statistics, so that the outline guard's cost is in the timings either way)."""
+    states (and unit edge statistics, so that panel redraws are in the timings either way)."""
     dtype = torch.bfloat16 if device.type == "cuda" else torch.float32
     if args.model:
         from dresscode.sewinggpt.sample import PatternSampler
@@ -68,7 +68,7 @@ def timed(model, memory, guided, batch, config, seed, device, stats=None) -> tup
 def run_device(args, device: torch.device) -> list[dict]:
     model, make_memory, base, stats = build(args, device)
     batches = [1, args.batch if device.type == "cpu" else args.cuda_batch]
-    variants = [("kv-cache", base), ("kv-cache, no outline guard", replace(base, no_crossing=False)),
+    variants = [("kv-cache", base), ("kv-cache, no panel redraws", replace(base, panel_redraws=0)),
                 ("kv-cache, no fast-forward", replace(base, fast_forward=False)),
                 ("no cache (baseline)", replace(base, use_cache=False))]
     rows = []

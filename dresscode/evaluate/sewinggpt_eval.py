@@ -100,10 +100,12 @@ def evaluate(sampler, prompts: list[dict], references: list[Reference], *, sampl
     config = config or SampleConfig()
     jobs = [(i, s) for i in range(len(prompts)) for s in range(samples)]
     rows, started, regenerated, failed = [], time.perf_counter(), 0, 0
+    flagged = stitched = panel_redraws = 0  # stitch-flagged edges of the valid samples, and how many got a partner
     for lo in range(0, len(jobs), batch):
         chunk = jobs[lo:lo + batch]
         gen = sampler.generate([prompts[i]["prompt"] for i, _ in chunk], seed=seed + lo, config=config)
         regenerated, failed = regenerated + gen.regenerated, failed + gen.failed
+        panel_redraws += gen.counters.get("panel_redraws", 0)
         for (i, s), item in zip(chunk, gen.items):
             row = {"prompt_index": i, "sample": s, "prompt": prompts[i]["prompt"], "style": prompts[i]["style"],
                    "first_try_valid": item.valid and item.attempts == 1, "valid": item.valid,
@@ -114,6 +116,8 @@ def evaluate(sampler, prompts: list[dict], references: list[Reference], *, sampl
                 row["read"] = {k: _value(attrs, k) for k in ("category",) + ATTRIBUTES}
                 row["correct"] = matches(attrs, prompts[i]["expect"])
                 row["signature"] = _signature(item.pattern)
+                flags = _flag_count(item.tokens)
+                flagged, stitched = flagged + flags, stitched + 2 * len(item.pattern.stitches)
             rows.append(row)
         if progress:
             progress(min(lo + batch, len(jobs)), len(jobs))
@@ -121,8 +125,21 @@ def evaluate(sampler, prompts: list[dict], references: list[Reference], *, sampl
     _nearest(rows, prompts, references)
     summary = summarize(rows, prompts)
     summary.update(samples_per_prompt=samples, seconds=seconds, regenerated=regenerated, failed_after_retries=failed,
-                   references=len(references), sample_config=config.__dict__)
+                   references=len(references), sample_config=config.__dict__, panel_redraws=panel_redraws,
+                   flagged_edges_stitched=stitched / flagged if flagged else None)
     return summary, rows
+
+
+def _flag_count(tokens) -> int:
+    """Stitch-flagged edges of a token sequence (flag tokens C + 1 in the real panels)."""
+    import numpy as np
+
+    from dresscode.tokens import format as F
+
+    seq = np.asarray(tokens)
+    n = (len(seq) - 2) // F.PANEL_TOKENS
+    blocks = seq[1:1 + n * F.PANEL_TOKENS].reshape(n, F.PANEL_TOKENS)
+    return int((blocks[:, F.U_OFF:] == F.C + 1).sum())
 
 
 def _nearest(rows: list[dict], prompts: list[dict], references: list[Reference]) -> None:
@@ -216,8 +233,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--temperature", type=float, default=SampleConfig.temperature)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int)
-    ap.add_argument("--allow-crossing", action="store_true",
-                    help="sample without the outline guard (SampleConfig.no_crossing off), for comparison")
+    ap.add_argument("--panel-redraws", type=int, default=SampleConfig.panel_redraws,
+                    help="draws again of a finished panel validation would reject (0: off, for comparison)")
     args = ap.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -227,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
     from tqdm import tqdm
 
     bar = tqdm(total=len(prompts) * args.samples, unit="pattern", desc="held-out")
-    config = SampleConfig(guidance=args.guidance, temperature=args.temperature, no_crossing=not args.allow_crossing)
+    config = SampleConfig(guidance=args.guidance, temperature=args.temperature, panel_redraws=args.panel_redraws)
     summary, rows = evaluate(sampler, prompts, refs, samples=args.samples, seed=args.seed, batch=args.batch,
                              config=config, progress=lambda done, total: bar.update(done - bar.n))
     bar.close()

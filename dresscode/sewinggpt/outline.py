@@ -1,37 +1,36 @@
-"""Keep a panel's outline from crossing itself while it is sampled.
+"""Would validation reject a finished panel's outline? Batched, on the panel's tokens.
 
 Validation rejects a pattern whose panel outline crosses itself (the 2021 generator's redraw test),
-and that was most of what a trained model got wrong: the grammar alone cannot see geometry. The
-guard can, because every token before an edge's start vertex is known when that vertex is drawn:
+and that was most of what a trained model got wrong: of 31 first-draw failures of the shipped small
+model on 114 held-out prompts, 23 were crossing outlines. A panel is a fixed block of tokens, so the
+sampler can check each panel as soon as it is finished and draw it again (``SampleConfig.
+panel_redraws``) instead of the whole pattern. :meth:`OutlineGuard.panel_bad` applies the
+validator's one-panel geometric tests to the tokens, in cm through the shards' statistics, as tensor
+work without a host sync, on CPU and GPU alike: it flags none of the 32,584 panels of a training shard.
 
-- at edge ``e``'s start y (its x already drawn), each of the ``candidates`` most likely y tokens
-  gives a vertex ``v_e`` and with it the whole of edge ``e - 1`` (from ``v_{e-1}``, its control point
-  already drawn); a candidate whose edge properly crosses an earlier edge of the panel is masked;
-- at edge ``e``'s start x (``e >= 3``), PAD closes the panel with edge ``e - 1`` back to ``v_0``;
-  PAD is masked when that closing edge would cross an earlier one.
-
-Curves are compared as the validator sees them (``samples`` points per edge, quadratic Bezier from
-the relative control point), in cm through the shards' statistics. Only the most likely candidates
-are tested (the nucleus at temperature 0.7 is narrower than 64 tokens); a row left with no valid
-token keeps the grammar's set unchanged, so the guard never blocks sampling. Everything is batched
-tensor work without a host sync, on CPU and GPU alike.
+Masking, while sampling, each start vertex whose edge (or the chord closing the panel from it) would
+cross the outline was tried first and dropped: measured on the same prompts it changed little (84
+against 83 valid of 114) or, without a floor on the model's probability of the vertices left, made
+the model wander (14-edge panels, 30-panel garments, three times the time).
 """
 
 from __future__ import annotations
 
 import torch
 
-from dresscode.tokens.format import C, C_E
+from dresscode.pattern.validate import DEFAULT_VALIDATION, ValidationConfig
+from dresscode.tokens.codec import STRAIGHT_CY
+from dresscode.tokens.format import C, C_E, VALUE_MAX
 
 
 class OutlineGuard:
-    """Self-crossing masks for the grammar, from the edge statistics (cm) of the model's shards."""
+    """One-panel validation on tokens, from the edge statistics (cm) of the model's shards."""
 
-    def __init__(self, edge_mean, edge_std, *, device: torch.device | str = "cpu", candidates: int = 64,
-                 samples: int = 10):
+    def __init__(self, edge_mean, edge_std, *, device: torch.device | str = "cpu",
+                 limits: ValidationConfig = DEFAULT_VALIDATION):
         self.mean = torch.as_tensor(edge_mean, dtype=torch.float32, device=device)  # (4,) x, y, cx, cy
         self.std = torch.as_tensor(edge_std, dtype=torch.float32, device=device)
-        self.candidates, self.samples = int(candidates), int(samples)
+        self.limits, self.samples = limits, limits.samples_per_edge
         self.t = torch.linspace(0.0, 1.0, self.samples, device=device)[:, None]  # (S, 1)
 
     @classmethod
@@ -51,44 +50,39 @@ class OutlineGuard:
         p0, control, p1 = p0[..., None, :], control[..., None, :], p1[..., None, :]
         return (1 - t) ** 2 * p0 + 2 * (1 - t) * t * control + t ** 2 * p1
 
-    def _outline(self, edges: torch.Tensor, count: int) -> torch.Tensor:
-        """Segments (B, count * (S - 1), 2, 2) of edges 0 .. count - 1 (vertex i to i + 1)."""
-        v = self.values(edges[:, :count + 1])  # (B, count + 1, 4)
-        pts = self.curves(v[:, :count, :2], v[:, 1:count + 1, :2], v[:, :count, 2:])  # (B, count, S, 2)
-        return torch.stack([pts[:, :, :-1], pts[:, :, 1:]], dim=-2).flatten(1, 2)
-
-    def _crosses(self, new: torch.Tensor, old: torch.Tensor) -> torch.Tensor:
-        """new (B, N, S, 2) curves, old (B, M, 2, 2) segments -> (B, N): does curve n properly cross any?"""
-        a, b = new[:, :, None, :-1], new[:, :, None, 1:]  # (B, N, 1, S-1, 2)
-        c, d = old[:, None, :, None, 0], old[:, None, :, None, 1]  # (B, 1, M, 1, 2)
-
+    @staticmethod
+    def _proper(a, b, c, d) -> torch.Tensor:
+        """Do segments a-b and c-d (broadcast, (..., 2)) properly cross? Touching at an end does not count."""
         def orient(p, q, r):
             return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
 
         eps = 1e-10
-        hit = (orient(c, d, a) * orient(c, d, b) < -eps) & (orient(a, b, c) * orient(a, b, d) < -eps)
-        return hit.flatten(2).any(-1)
+        return (orient(c, d, a) * orient(c, d, b) < -eps) & (orient(a, b, c) * orient(a, b, d) < -eps)
 
-    def vertex_mask(self, edges: torch.Tensor, edge: int, logits: torch.Tensor, allowed: torch.Tensor) -> torch.Tensor:
-        """At edge ``edge``'s start y: ``allowed`` (B, V) without the likely y tokens whose edge crosses.
+    def panel_bad(self, edges: torch.Tensor) -> torch.Tensor:
+        """(B,) of a finished panel's edge tokens (B, K, 4): would validation reject its outline?
 
-        ``edges`` (B, K, 4) holds the panel's edge tokens so far (edge ``edge``'s x already set)."""
-        if edge < 2:  # edge 0 meets edge 1 only at v_1
-            return allowed
-        k = min(self.candidates, allowed.shape[1])
-        scores = logits.masked_fill(~allowed, float("-inf"))
-        top = scores.topk(k, dim=-1).indices  # (B, k)
-        prev = self.values(edges[:, edge - 1])  # (B, 4): v_{e-1} and edge e-1's control point
-        x = self.values(edges[:, edge])[:, 0]  # (B,)
-        y = (top.float() - C) / C_E * self.std[1] + self.mean[1]  # (B, k)
-        end = torch.stack([x[:, None].expand_as(y), y], dim=-1)  # (B, k, 2) the candidate vertices
-        new = self.curves(prev[:, None, :2].expand_as(end), end, prev[:, None, 2:].expand_as(end))
-        bad = self._crosses(new, self._outline(edges, edge - 1))  # (B, k)
-        refined = allowed.scatter(1, top, allowed.gather(1, top) & ~bad)
-        return torch.where(refined.any(1, keepdim=True), refined, allowed)
-
-    def close_mask(self, edges: torch.Tensor, edge: int) -> torch.Tensor:
-        """(B,) at edge ``edge``'s start x: would PAD (closing edge ``edge - 1`` back to v_0) cross?"""
-        prev, first = self.values(edges[:, edge - 1]), self.values(edges[:, 0])
-        new = self.curves(prev[:, None, :2], first[:, None, :2], prev[:, None, 2:])  # (B, 1, S, 2)
-        return self._crosses(new, self._outline(edges, edge - 1))[:, 0]
+        The validator's geometric tests that one panel decides, with its limits: the outline crossing
+        itself (curves at ``samples_per_edge`` points), a zero-length edge, an area too small, a curve
+        control too far out. Rows with no real edge (done, or padding) are not bad."""
+        B, K = edges.shape[:2]
+        real = (edges[..., 0] >= 0) & (edges[..., 0] <= VALUE_MAX)  # (B, K)
+        n = real.sum(1, keepdim=True)  # (B, 1)
+        v = self.values(edges.clamp(0, VALUE_MAX))  # (B, K, 4)
+        index = torch.arange(K, device=edges.device).expand(B, K)
+        following = torch.where(index + 1 < n, index + 1, torch.zeros_like(index))  # the loop closes at v_0
+        p0, rel = v[..., :2], v[..., 2:]
+        p1 = p0.gather(1, following[..., None].expand(B, K, 2))
+        pts = self.curves(p0, p1, rel)  # (B, K, S, 2)
+        a, b = pts[:, :, :-1].flatten(1, 2), pts[:, :, 1:].flatten(1, 2)  # (B, M, 2)
+        live = real[:, :, None].expand(B, K, self.samples - 1).flatten(1)  # (B, M)
+        cross = self._proper(a[:, :, None], b[:, :, None], a[:, None], b[:, None])  # (B, M, M)
+        bad = (cross & live[:, :, None] & live[:, None]).flatten(1).any(1)
+        lim = self.limits
+        bad |= (((p1 - p0).norm(dim=-1) < lim.min_edge_length_cm) & real).any(1)
+        curved = rel[..., 1].abs() >= STRAIGHT_CY  # a straighter edge decodes without a control point
+        wild = (rel[..., 1].abs() > lim.max_curvature) | (rel[..., 0] < -lim.max_curvature) | (rel[..., 0] > 1 + lim.max_curvature)
+        bad |= (wild & curved & real).any(1)
+        area = 0.5 * ((a[..., 0] * b[..., 1] - b[..., 0] * a[..., 1]) * live).sum(1)  # shoelace over the outline
+        bad |= area.abs() < lim.min_area_cm2
+        return bad & (n[:, 0] >= 3)

@@ -19,6 +19,7 @@ from dresscode.errors import DressCodeError
 from dresscode.pattern import geometry as geo
 from dresscode.pattern.core import Edge, EdgeRef, Panel, Pattern, Stitch
 from dresscode.pattern.normalize import normalize_pattern
+from dresscode.pattern.validate import DEFAULT_VALIDATION
 from dresscode.tokens import format as F
 from dresscode.tokens.stats import NormStats
 
@@ -264,23 +265,42 @@ def decode_features(tokens, stats: NormStats) -> list[PanelFeatures]:
     return out
 
 
-def match_stitches(features: list[PanelFeatures], *, max_distance_cm: float = 10.0) -> list[Stitch]:
-    """Pair flagged edges by tag distance with an optimal (minimum total distance) matching."""
+def _edge_lengths(p: PanelFeatures) -> np.ndarray:
+    """(n,) curve lengths (cm) of a panel's edges."""
+    v, rel = p.edges[:, :2], p.edges[:, 2:]
+    p1 = np.roll(v, -1, axis=0)
+    chord = p1 - v
+    control = v + rel[:, :1] * chord + rel[:, 1:] * np.stack([-chord[:, 1], chord[:, 0]], axis=1)
+    return geo.quadratic_lengths(v, control, p1)
+
+
+def match_stitches(features: list[PanelFeatures], *, max_distance_cm: float = 10.0,
+                   max_length_ratio: float = DEFAULT_VALIDATION.max_stitch_ratio) -> list[Stitch]:
+    """Pair flagged edges by tag distance with an optimal (minimum total distance) matching.
+
+    Only edges within ``max_distance_cm`` of each other's tags and within ``max_length_ratio`` of each
+    other's length can pair (validation rejects a stitch past that ratio): a generated pattern whose
+    nearest tags would sew a 44 cm side to a 6 cm cuff takes the next plausible partner, or leaves
+    the edge free."""
     import networkx as nx
 
-    refs, points = [], []
+    refs, points, lengths = [], [], []
     for p in features:
-        for i in np.nonzero(p.flags)[0]:
+        flagged = np.nonzero(p.flags)[0]
+        panel_lengths = _edge_lengths(p) if len(flagged) else None
+        for i in flagged:
             refs.append(EdgeRef(p.name, int(i)))
             points.append(p.tags[i])
+            lengths.append(panel_lengths[i])
     if len(refs) < 2:
         return []
-    pts = np.asarray(points)
+    pts, lengths = np.asarray(points), np.maximum(np.asarray(lengths), 1e-9)
     d = np.linalg.norm(pts[:, None] - pts[None], axis=-1)
+    ratio = np.maximum(lengths[:, None], lengths[None]) / np.minimum(lengths[:, None], lengths[None])
     graph = nx.Graph()
     for i in range(len(refs)):
         for j in range(i + 1, len(refs)):
-            if d[i, j] <= max_distance_cm:
+            if d[i, j] <= max_distance_cm and ratio[i, j] <= max_length_ratio:
                 graph.add_edge(i, j, weight=max_distance_cm + 1.0 - d[i, j])
     matching = nx.max_weight_matching(graph, maxcardinality=True)
     pairs = sorted(tuple(sorted(m)) for m in matching)

@@ -166,45 +166,6 @@ def test_grammar_forbids_a_repeated_start_vertex_in_a_panel():
     assert int((~allowed[0]).sum()) == int((~grammar.values[9]).sum()) + 2  # only those two more
 
 
-def _walk_panel(grammar: Grammar, vertices: list[tuple[float, float]]) -> int:
-    """Advance one row through straight edges at ``vertices`` (cm, token = 1000 + 50 cm); next position."""
-    position = 1
-    for x, y in vertices:
-        for token in (1000 + round(50 * x), 1000 + round(50 * y), 1025, 1000):  # control (0.5, 0): straight
-            grammar.advance(position, torch.tensor([token]))
-            position += 1
-    return position
-
-
-def test_outline_guard_masks_a_vertex_whose_edge_would_cross_the_panel():
-    from dresscode.sewinggpt.outline import OutlineGuard
-
-    guard = OutlineGuard(np.zeros(4), np.ones(4))  # token t is (t - 1000) / 50 cm
-    grammar = Grammar(1, "cpu", outline=guard)
-    position = _walk_panel(grammar, [(0, 0), (10, 0), (10, 10)])
-    grammar.advance(position, torch.tensor([1000 + 250]))  # edge 3 starts at x = 5 cm
-    logits = torch.zeros(1, F.VOCAB_SIZE)
-    logits[0, 750], logits[0, 1250] = 10.0, 5.0  # y = -5 cm is the likeliest: edge 2 would cross edge 0
-    allowed = grammar.allowed(position + 1)
-    refined = grammar.refine(position + 1, logits, allowed)
-    assert allowed[0, 750] and not refined[0, 750] and refined[0, 1250]
-    assert int((allowed & ~refined).sum()) >= 1 and not (refined & ~allowed).any()
-    assert torch.equal(Grammar(1, "cpu").refine(position + 1, logits, allowed), allowed)  # no guard: unchanged
-
-
-def test_outline_guard_keeps_a_panel_from_closing_across_itself():
-    from dresscode.sewinggpt.outline import OutlineGuard
-
-    guard = OutlineGuard(np.zeros(4), np.ones(4))
-    bow_tie = Grammar(1, "cpu", outline=guard)
-    position = _walk_panel(bow_tie, [(0, 0), (10, 0), (0, 10), (10, 10)])  # closing (10,10)-(0,0) crosses edge 1
-    assert not bow_tie.allowed(position)[0, F.PAD]
-    square = Grammar(1, "cpu", outline=guard)
-    position = _walk_panel(square, [(0, 0), (10, 0), (10, 10), (0, 10)])
-    assert square.allowed(position)[0, F.PAD]
-    assert Grammar(1, "cpu").allowed(position)[0, F.PAD]  # without the guard PAD is allowed either way
-
-
 def test_sampling_cache_and_no_cache_agree_and_every_sequence_decodes(trained):
     sampler = PatternSampler.from_dir(trained / "model", device="cpu")
     greedy = SampleConfig(temperature=0.0, max_panels=3)
@@ -213,11 +174,56 @@ def test_sampling_cache_and_no_cache_agree_and_every_sequence_decodes(trained):
     c, _ = sampler.sample_tokens(["pants"], config=replace(greedy, fast_forward=False))
     assert np.array_equal(a[0], b[0]) and np.array_equal(a[0], c[0])
     seqs, counters = sampler.sample_tokens(["pants", "skirt 2 panels", ""], seed=3,
-                                           config=SampleConfig(max_panels=3, guidance=2.0))
+                                           config=SampleConfig(max_panels=3, guidance=2.0, panel_redraws=0))
     for seq in seqs:
         assert seq[0] == F.START and seq[-1] == F.END and F.is_panel_boundary(len(seq) - 1)
         decode_features(seq, sampler.stats)
     assert counters["model_calls"] < counters["positions"]  # forced runs were fed without a model call
+
+
+def test_panel_check_agrees_with_validation():
+    """OutlineGuard.panel_bad flags a bow tie and a sliver, and no panel of real garments."""
+    from dresscode.sewinggpt.outline import OutlineGuard
+    from dresscode.tokens.stats import fit_stats
+
+    def panel(vertices):  # straight edges; token = 1000 + 50 cm with unit statistics
+        e = torch.full((F.K, 4), F.PAD, dtype=torch.long)
+        for i, (x, y) in enumerate(vertices):
+            e[i] = torch.tensor([1000 + round(50 * x), 1000 + round(50 * y), 1025, 1000])
+        return e
+
+    unit = OutlineGuard(np.zeros(4), np.ones(4))
+    shapes = [[(0, 0), (10, 0), (10, 10), (0, 10)], [(0, 0), (10, 0), (0, 10), (10, 10)], [(0, 0), (10, 0), (20, 0.02)]]
+    assert unit.panel_bad(torch.stack([panel(v) for v in shapes])).tolist() == [False, True, True]
+    patterns = [p for _, p in garment_patterns(2)]
+    features = [pattern_features(p) for p in patterns]
+    stats = fit_stats(features)
+    blocks = [torch.from_numpy(encode_features(f, stats)[1:-1].astype(np.int64)).view(-1, F.PANEL_TOKENS) for f in features]
+    edges = torch.cat(blocks)[:, :F.R_OFF].reshape(-1, F.K, 4)
+    assert not OutlineGuard.from_stats(stats).panel_bad(edges).any()
+
+
+def test_panel_redraws_replace_rejected_panels_only(trained):
+    """A finished panel whose outline validation would reject is drawn again; passing rows replay theirs."""
+    from dresscode.sewinggpt.outline import OutlineGuard
+
+    sampler = PatternSampler.from_dir(trained / "model", device="cpu")
+    guard = OutlineGuard.from_stats(sampler.stats)
+    prompts = ["pants", "skirt 2 panels", "a t-shirt", ""] * 4
+
+    def bad_panels(config):
+        seqs, counters = sampler.sample_tokens(prompts, seed=5, config=config)
+        blocks = [torch.from_numpy(q[1:1 + F.PANEL_TOKENS * ((len(q) - 2) // F.PANEL_TOKENS)].astype(np.int64))
+                  .view(-1, F.PANEL_TOKENS)[:, :F.R_OFF].reshape(-1, F.K, 4) for q in seqs]
+        return int(guard.panel_bad(torch.cat(blocks)).sum()), counters, seqs
+
+    base = SampleConfig(max_panels=3, temperature=1.0, top_p=1.0)
+    before, counters0, _ = bad_panels(replace(base, panel_redraws=0))
+    after, counters, seqs = bad_panels(replace(base, panel_redraws=6))
+    assert counters0["panel_redraws"] == 0 and before > 0  # the tiny model draws tangled panels
+    assert counters["panel_redraws"] > 0 and after < before
+    for seq in seqs:
+        decode_features(seq, sampler.stats)
 
 
 def test_generate_regenerates_failures_and_counts_them(trained):
