@@ -299,9 +299,12 @@ class Generation:
 class PatternSampler:
     """A trained model folder, its text encoder and statistics, ready to sample patterns."""
 
-    def __init__(self, model: SewingGPT, encoder, stats, *, name: str = "sewinggpt"):
+    def __init__(self, model: SewingGPT, encoder, stats, *, name: str = "sewinggpt", data_max_panels: int | None = None):
         self.model, self.encoder, self.stats, self.name = model.eval(), encoder, stats, name
         self.device = model.head.weight.device
+        # END is forced this many panels in: two more than the longest training garment (a model past what it
+        # saw wanders on; one such row in a batch would keep every row decoding to MAX_PANELS)
+        self.panel_cap = MAX_PANELS if data_max_panels is None else min(MAX_PANELS, data_max_panels + 2)
 
     @classmethod
     def from_dir(cls, path: str | Path, *, device: str = "auto", dtype: str = "auto", text_encoder=None) -> PatternSampler:
@@ -313,7 +316,8 @@ class PatternSampler:
             dtype = "bfloat16" if torch.device(device).type == "cuda" else "float32"
         loaded = load_model(path, device=device, dtype=getattr(torch, dtype))
         encoder = text_encoder or build_text_encoder(loaded.text_encoder, device=device)
-        return cls(loaded.model, encoder, loaded.stats, name=Path(path).name)
+        return cls(loaded.model, encoder, loaded.stats, name=Path(path).name,
+                   data_max_panels=loaded.config.get("data", {}).get("max_panels"))
 
     def memory(self, prompts: list[str], guidance: float) -> tuple[TextMemory, bool]:
         """Text memory of the prompts, plus B unconditional rows when guidance != 1."""
@@ -329,6 +333,7 @@ class PatternSampler:
     def sample_tokens(self, prompts: list[str], *, seed: int = 0, config: SampleConfig = SampleConfig(),
                       prefix=None) -> tuple[list[np.ndarray], dict]:
         memory, guided = self.memory(prompts, config.guidance)
+        config = replace(config, max_panels=max(config.min_panels, min(config.max_panels, self.panel_cap)))
         generator = torch.Generator(device=self.device).manual_seed(int(seed))
         tokens, lengths, counters = sample_tokens(self.model, memory, len(prompts), config=config, prefix=prefix,
                                                   generator=generator, guided=guided, stats=self.stats)

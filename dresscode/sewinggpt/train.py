@@ -426,13 +426,21 @@ def save(run: Run, *, final: bool = False) -> dict:
         summary = make_summary(run, final=final)
         ckpt.save_model(run.out / "model", run.model, text_encoder=run.text_record, stats=run.stats,
                         dtype=run.config.export_dtype, card=model_card(run, summary),
-                        extra={"training": {k: summary[k] for k in ("steps", "epochs", "train_loss", "val_loss")}})
+                        extra={"training": {k: summary[k] for k in ("steps", "epochs", "train_loss", "val_loss")},
+                               "data": {"max_panels": data_max_panels(run)}})
         summary["model_bytes"] = (run.out / "model" / "model.safetensors").stat().st_size
         write_metrics(run.out, run.metrics)
         ckpt._write_json(run.out / "summary.json", summary)
     if run.world_size > 1:
         torch.distributed.barrier()  # nobody runs ahead of (or exits before) the writer
     return summary
+
+
+def data_max_panels(run: Run) -> int:
+    """Panels of the longest training garment (the sampler caps generation a little above it)."""
+    from dresscode.tokens.format import PANEL_TOKENS
+
+    return max((len(t) - 2) // PANEL_TOKENS for t in run.train_loader.dataset._load()[1])
 
 
 def make_summary(run: Run, *, final: bool) -> dict:
