@@ -226,6 +226,20 @@ def test_panel_redraws_replace_rejected_panels_only(trained):
         decode_features(seq, sampler.stats)
 
 
+def test_generation_stops_two_panels_past_the_longest_training_garment(trained, tokens_dir):
+    import pyarrow.parquet as pq
+
+    config = json.loads((trained / "model" / "config.json").read_text())
+    longest = config["data"]["max_panels"]  # written by training from its shards
+    rows = pq.read_table(next(Path(tokens_dir).rglob("shard-*.parquet")), columns=["split", "length"]).to_pylist()
+    assert longest == max((r["length"] - 2) // F.PANEL_TOKENS for r in rows if r["split"] == "train")
+    sampler = PatternSampler.from_dir(trained / "model", device="cpu")
+    assert sampler.panel_cap == longest + 2
+    sampler.panel_cap = 1
+    seqs, _ = sampler.sample_tokens(["pants", "a long dress"], seed=2, config=SampleConfig(temperature=1.0))
+    assert all(len(q) == 2 + F.PANEL_TOKENS and q[-1] == F.END for q in seqs)
+
+
 def test_generate_regenerates_failures_and_counts_them(trained):
     sampler = PatternSampler.from_dir(trained / "model", device="cpu")
     gen = sampler.generate(["pants", "skirt 2 panels"], seed=0, config=SampleConfig(max_panels=3, max_attempts=2))
