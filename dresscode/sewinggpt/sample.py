@@ -15,8 +15,9 @@ tokens valid there (:class:`Grammar`):
 A sampled sequence is therefore always well-formed and decodes. With the shards' statistics, each
 panel is also checked the moment it is finished (:mod:`dresscode.sewinggpt.outline`: the validator's
 one-panel tests on its tokens) and drawn again, up to ``panel_redraws`` times, where validation would
-reject its outline: a crossing outline was most of what failed before (72.8% of held-out patterns
-valid on the first draw without this, 97.4% with it, shipped small model). Forced tokens are never sampled: when
+reject its outline: a crossing outline was most of what failed before (shipped small model, 114
+held-out prompts: 72.8% valid on the first draw without this, 81.6% with it, 97.4% with stitches
+paired within the validator's length ratio as well). Forced tokens are never sampled: when
 every sequence of the batch is forced at a position (a whole batch in its padded edges, say), the
 tokens are appended without running the model, and the next model call feeds the whole run of them
 at once (one forward of k tokens into the KV cache instead of k steps).
@@ -75,9 +76,9 @@ class SampleConfig:
 class Grammar:
     """Which tokens are valid at each position, given what each sequence of the batch sampled so far.
 
-    State per sequence: ``edges`` (real edges of the current panel, -1 while still open), the edge
-    tokens ``edge_tokens`` (B, K, 4: start x, y, control cx, cy) of the current panel so far, and
-    ``done``. Positions are absolute (0 = START); all sequences of a batch are at the same position.
+    State per sequence: ``edges`` (real edges of the current panel, -1 while still open), the start
+    vertex tokens ``vx``, ``vy`` (B, K) of the current panel's edges so far, and ``done``.
+    Positions are absolute (0 = START); all sequences of a batch are at the same position.
     """
 
     def __init__(self, batch: int, device: torch.device | str, *, max_panels: int = MAX_PANELS, min_panels: int = 1):
@@ -90,13 +91,13 @@ class Grammar:
         self.values = values.to(self.device)  # (119, V) the value range of each in-panel slot
         self.edges = torch.full((batch,), -1, dtype=torch.long, device=self.device)
         self.done = torch.zeros(batch, dtype=torch.bool, device=self.device)
-        self.edge_tokens = torch.full((batch, K, 4), -1, dtype=torch.long, device=self.device)
-        self.vx, self.vy = self.edge_tokens[..., 0], self.edge_tokens[..., 1]  # views
+        self.vx = torch.full((batch, K), -1, dtype=torch.long, device=self.device)
+        self.vy = torch.full((batch, K), -1, dtype=torch.long, device=self.device)
 
     @staticmethod
     def coordinate(param: int, edge: int) -> int:
-        """0 for an edge's start x, 1 for its start y, 2 and 3 for its control point, -1 for anything else."""
-        if edge < 0 or param >= R_OFF:
+        """0 for an edge's start x, 1 for its start y, -1 for anything else."""
+        if edge < 0 or param >= R_OFF or (param - E_OFF) % 4 > 1:
             return -1
         return (param - E_OFF) % 4
 
@@ -147,8 +148,10 @@ class Grammar:
         """Record the tokens (B,) placed at ``position``."""
         param, _, edge, is_x = self.where(position)
         axis = self.coordinate(param, edge)
-        if axis >= 0:
-            self.edge_tokens[:, edge, axis] = tokens
+        if axis == 0:
+            self.vx[:, edge] = tokens
+        elif axis == 1:
+            self.vy[:, edge] = tokens
         if is_x:
             self.edges = torch.where((self.edges < 0) & (tokens == PAD), edge, self.edges)
         if param == R_OFF - 1:
@@ -202,7 +205,8 @@ def sample_tokens(model: SewingGPT, memory: TextMemory, batch: int, *, config: S
     device = model.head.weight.device
     max_length = min(model.config.block_size, 2 + PANEL_TOKENS * config.max_panels)
     tokens = torch.full((batch, max_length), PAD, dtype=torch.long, device=device)
-    outline = OutlineGuard.from_stats(stats, device) if stats is not None else None
+    redraw = stats is not None and config.panel_redraws > 0
+    outline = OutlineGuard.from_stats(stats, device) if redraw else None
     grammar = Grammar(batch, device, max_panels=config.max_panels, min_panels=config.min_panels)
     if prefix is None:
         tokens[:, 0] = START
@@ -217,7 +221,6 @@ def sample_tokens(model: SewingGPT, memory: TextMemory, batch: int, *, config: S
     rows = 2 * batch if guided else batch
     cache = model.new_cache(rows, max_length=max_length) if config.use_cache else None
     counters = {"model_calls": 0, "forced_skipped": 0, "positions": 0, "panel_redraws": 0}
-    redraw = outline is not None and config.panel_redraws > 0
     panel_start = position if (position - 1) % PANEL_TOKENS == 0 else -1  # -1: inside a given prefix's panel
     live, tries, replay = grammar.done.logical_not(), 0, None  # rows drawing this panel; its draws; kept tokens
     while position < max_length:

@@ -267,11 +267,8 @@ def decode_features(tokens, stats: NormStats) -> list[PanelFeatures]:
 
 def _edge_lengths(p: PanelFeatures) -> np.ndarray:
     """(n,) curve lengths (cm) of a panel's edges."""
-    v, rel = p.edges[:, :2], p.edges[:, 2:]
-    p1 = np.roll(v, -1, axis=0)
-    chord = p1 - v
-    control = v + rel[:, :1] * chord + rel[:, 1:] * np.stack([-chord[:, 1], chord[:, 0]], axis=1)
-    return geo.quadratic_lengths(v, control, p1)
+    n = len(p.edges)
+    return geo.quadratic_lengths(*geo.edge_arrays(p.edges[:, :2], np.arange(n), (np.arange(n) + 1) % n, p.edges[:, 2:]))
 
 
 def match_stitches(features: list[PanelFeatures], *, max_distance_cm: float = 10.0,
