@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # Here, on CPU: warp + newton for the GPU machine in TWO carries instead of the wheel's three 50 MB pieces.
-# warp's wheel is deflated (149 MB); its package tree without examples and tests, xz -9e, is about 80 MB,
-# and its CPU compiler library (warp-clang.so, unused by CUDA kernels) travels apart, so that CUDA draping
-# works even when only the first two parts arrive. Input: a pack-wheels folder holding the warp wheel pieces
+# warp's wheel is deflated (149 MB); its package tree without examples and tests, xz -9e, is 78.6 MB, and
+# its CPU compiler library (warp-clang.so, 19 MB xz; warp loads it only when present, CUDA kernels do not
+# need it) is compressed apart, so that both carries fit a call. Input: a pack-wheels folder holding the warp wheel pieces
 # and the newton, triangle and trimesh wheels. Output: .carry/warpA (the first 56 MiB of the tree) and
 # .carry/drape (the rest, warp-clang, the wheels, SHA256SUMS). On the GPU machine session_drape.sh joins them.
-#   bash infra/gpu/pack_warp.sh PACK_WHEELS_DIR   (takes ~12 min on one core)
+#   bash infra/gpu/pack_warp.sh PACK_WHEELS_DIR   (11 min on one core here)
 set -euo pipefail
 SRC=${1:?usage: pack_warp.sh PACK_WHEELS_DIR}; WORK=$(mktemp -d)
 cat "$SRC"/part*/warp_lang-*.whl.part* > "$WORK/warp.whl"
