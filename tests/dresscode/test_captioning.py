@@ -12,7 +12,7 @@ from dresscode.assistant.parser import parse_caption
 from dresscode.config import IngestConfig
 from dresscode.data.captioning.base import CaptionRequest, check_caption, forbidden_words, make_captioner
 from dresscode.data.captioning.offline import OfflineCaptioner, compose_caption_stating
-from dresscode.data.captioning.vocabulary import CATEGORY
+from dresscode.data.captioning.free import name_options
 from dresscode.data.captions import CaptionConfig, caption_dataset
 from dresscode.data.ingest import build_dataset, resolve_dataset
 from dresscode.garments.attributes import read_attributes
@@ -36,16 +36,36 @@ def garments(dataset):
 
 
 def test_captions_follow_the_paper_style_and_are_deterministic(garments):
-    cap = OfflineCaptioner(per_garment=5, seed=7)
+    cap = OfflineCaptioner(per_garment=5, seed=7, free_p=0.0)
     for gid, attrs in garments[:100]:
         caps = cap.captions(gid, attrs)
-        assert caps == OfflineCaptioner(per_garment=5, seed=7).captions(gid, attrs)
+        assert caps == OfflineCaptioner(per_garment=5, seed=7, free_p=0.0).captions(gid, attrs)
         assert len(set(caps)) == len(caps) >= 3
         for c in caps:
-            assert c.split(",")[0] in CATEGORY[attrs["category"]]  # the common name comes first
+            assert c.split(",")[0] in name_options(attrs)  # the common name comes first
             assert not forbidden_words(c)
             assert len(c.split(",")) >= 2
     assert OfflineCaptioner(seed=8).captions(*garments[0]) != OfflineCaptioner(seed=7).captions(*garments[0])
+
+
+def test_sentence_captions_mix_in_and_name_the_right_garment(garments):
+    """The default mix: about free_p of the captions are sentences; each names its garment so that the
+    parser reads its category back, and names that need an attribute value appear only with it."""
+    cap = OfflineCaptioner(per_garment=5, seed=3)
+    assert cap.model != OfflineCaptioner(free_p=0.0).model      # a different mix is not a cached part
+    sentences = total = 0
+    for gid, attrs in garments:
+        for c in cap.captions(gid, attrs):
+            total += 1
+            head = c.split(",")[0]
+            sentences += head not in name_options(attrs)
+            assert not forbidden_words(c), c
+            assert parse_caption(c)["category"] == attrs["category"], (attrs, c)
+            if "shorts" in c.replace("shorts-length", ""):
+                assert attrs["garment_length"] == "shorts", c
+            if c.startswith(("a pants", "a trousers", "a shorts", "an ")):
+                assert not c.startswith(("a pants", "a trousers", "a shorts")), c
+    assert 0.25 <= sentences / total <= 0.55, sentences / total
 
 
 def _round_trip(garments, *, augment: bool) -> tuple[float, int, dict]:

@@ -30,6 +30,17 @@ def test_prompts_cover_every_category_in_both_styles_with_valid_labels():
             assert v in {e.value for e in VALUES[k]}, (p["prompt"], k, v)
 
 
+def test_second_prompt_set_is_free_wording_with_valid_labels_and_new_prompts():
+    second = ev.load_prompts(ev.PROMPTS_FILE.with_name("heldout_prompts_b.json"))
+    first = {p["prompt"] for p in ev.load_prompts()}
+    cats = Counter(p["expect"]["category"] for p in second)
+    assert set(cats) == {c.value for c in Category} and min(cats.values()) >= 4
+    assert {p["style"] for p in second} == {"free"} and not first & {p["prompt"] for p in second}
+    for p in second:
+        for k, v in p["expect"].items():
+            assert v in {e.value for e in VALUES[k]}, (p["prompt"], k, v)
+
+
 @pytest.fixture(scope="module")
 def library_by_category():
     """One decoded (canonical) library garment per category, with its statistics."""

@@ -3,7 +3,9 @@
 "<common name>, <feature>, <feature>, ...": varied wording (synonyms from
 :mod:`~dresscode.data.captioning.vocabulary`), shuffled order, optional features (each kept with
 ``keep_p``, at least ``min_features``), several captions per garment for augmentation,
-deterministic for (seed, garment id). Never colour or material: every caption passes
+deterministic for (seed, garment id). A share ``free_p`` of the captions says the same features
+in a sentence instead (:mod:`~dresscode.data.captioning.free`: "a relaxed cardigan with long
+sleeves that falls past the hips"). Never colour or material: every caption passes
 :func:`~dresscode.data.captioning.base.check_caption`.
 """
 
@@ -11,10 +13,13 @@ from __future__ import annotations
 
 import hashlib
 import random
+import sys
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Sequence
 
 from dresscode.data.captioning import vocabulary as V
+from dresscode.data.captioning.free import compose_free_caption, name_options
 from dresscode.data.captioning.base import (PROMPT_VERSION, CaptionRequest, CaptionResult, check_caption,
                                             register_captioner)
 
@@ -58,28 +63,43 @@ def stated_attributes(attributes: dict) -> dict:
     return out
 
 
+def composer_digest() -> str:
+    """A digest of the code that composes offline captions (this module, the vocabulary, the sentences)."""
+    from dresscode.data.captioning import free
+
+    h = hashlib.sha256()
+    for module in (V, free, sys.modules[__name__]):
+        h.update(Path(module.__file__).read_bytes())
+    return h.hexdigest()[:12]
+
+
 def _seed(seed: int, garment_id: str, k: int) -> int:
     return int.from_bytes(hashlib.sha256(f"{seed}:{garment_id}:{k}".encode()).digest()[:8], "little")
 
 
-def compose_caption(attributes: dict, rng: random.Random, *, keep_p: float = 0.8, min_features: int = 2) -> str:
+def compose_caption(attributes: dict, rng: random.Random, *, keep_p: float = 0.8, min_features: int = 2,
+                    free_p: float = 0.0) -> str:
     """One caption for a garment's attributes."""
-    return compose_caption_stating(attributes, rng, keep_p=keep_p, min_features=min_features)[0]
+    return compose_caption_stating(attributes, rng, keep_p=keep_p, min_features=min_features, free_p=free_p)[0]
 
 
 def compose_caption_stating(attributes: dict, rng: random.Random, *, keep_p: float = 0.8,
-                            min_features: int = 2) -> tuple[str, dict]:
-    """One caption and the attributes it states (its name's implications included)."""
+                            min_features: int = 2, free_p: float = 0.0) -> tuple[str, dict]:
+    """One caption and the attributes it states (its name's implications included); a sentence with
+    probability ``free_p``, else the paper's comma form."""
     category = attributes["category"]
-    head = rng.choice(V.CATEGORY[category])
+    free = free_p > 0 and rng.random() < free_p
     features = list(stated_attributes(attributes).items())
     kept = [f for f in features if rng.random() < keep_p]
     if len(kept) < min(min_features, len(features)):
         kept = rng.sample(features, min(min_features, len(features)))
     rng.shuffle(kept)
+    stated = {"category": category, **implied_attributes(category), **dict(kept)}
+    if free:
+        return compose_free_caption(attributes, dict(kept), rng), stated
+    head = rng.choice(name_options(attributes))
     phrases = [rng.choice(V.FLAGS[attr]) if value is True else rng.choice(V.TABLES[attr][value])
                for attr, value in kept]
-    stated = {"category": category, **implied_attributes(category), **dict(kept)}
     return ", ".join([head] + phrases), stated
 
 
@@ -90,14 +110,21 @@ class OfflineCaptioner:
     per_garment: int = 5
     seed: int = 0
     keep_p: float = 0.8
+    free_p: float = 0.4                   # share of sentence-form captions
     name: str = "offline"
     model: str = "attribute-templates"
     prompt_version: str = PROMPT_VERSION
 
+    def __post_init__(self):
+        # the mix and the composers' code are part of the model name: caption parts written by another
+        # vocabulary or mix are not reused
+        self.model = f"{self.model}+sentences{self.free_p:g}/{composer_digest()}"
+
     def captions(self, garment_id: str, attributes: dict) -> list[str]:
         out: list[str] = []
         for k in range(self.per_garment * 4):  # distinct captions; give up on repeats after 4x tries
-            cap = compose_caption(attributes, random.Random(_seed(self.seed, garment_id, k)), keep_p=self.keep_p)
+            cap = compose_caption(attributes, random.Random(_seed(self.seed, garment_id, k)), keep_p=self.keep_p,
+                                  free_p=self.free_p)
             if cap not in out:
                 out.append(check_caption(cap, garment_id))
             if len(out) == self.per_garment:

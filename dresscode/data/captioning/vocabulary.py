@@ -10,16 +10,34 @@ from __future__ import annotations
 CATEGORY = {
     "t-shirt": ["t-shirt", "tee", "tee shirt", "short top"],
     "sleeveless top": ["sleeveless top", "tank top", "sleeveless shirt"],
-    "jacket": ["jacket", "open-front jacket", "cardigan jacket"],
-    "sleeveless jacket": ["sleeveless jacket", "vest", "gilet"],
-    "hooded jacket": ["hooded jacket", "hoodie", "hooded top"],
+    "jacket": ["jacket", "open-front jacket", "cardigan jacket", "cardigan"],
+    "sleeveless jacket": ["sleeveless jacket", "vest", "gilet", "waistcoat", "sleeveless cardigan"],
+    "hooded jacket": ["hooded jacket", "hoodie", "hooded top", "hooded sweatshirt"],
     "dress": ["dress", "sleeved dress", "day dress"],
-    "sleeveless dress": ["sleeveless dress", "tank dress", "shift dress"],
+    "sleeveless dress": ["sleeveless dress", "tank dress", "shift dress", "sundress"],
     "dress with waistband": ["dress with waistband", "waistband dress", "belted-waist dress"],
-    "jumpsuit": ["jumpsuit", "one-piece jumpsuit", "playsuit"],
+    "jumpsuit": ["jumpsuit", "one-piece jumpsuit", "all-in-one"],
     "pants": ["pants", "trousers", "slacks"],
     "skirt": ["skirt"],
 }
+
+# Names that hold only for some attribute values: (name, category, {attribute: value or values}).
+# The captioners use a name only where the garment's attributes allow it; the parser reads each as
+# its category (longest phrase first: "sleeveless blouse" before "blouse").
+CONTEXT_NAMES: list[tuple[str, str, dict]] = [
+    ("blouse", "t-shirt", {"fit": ("regular", "loose", "wide")}),
+    ("sleeveless blouse", "sleeveless top", {"fit": ("regular", "loose", "wide")}),
+    ("crop top", "t-shirt", {"garment_length": "cropped"}),
+    ("crop tank", "sleeveless top", {"garment_length": "cropped"}),
+    ("coat", "jacket", {"garment_length": "long"}),
+    ("romper", "jumpsuit", {"garment_length": "shorts"}),
+    ("playsuit", "jumpsuit", {"garment_length": "shorts"}),
+    ("boiler suit", "jumpsuit", {"garment_length": "ankle", "sleeve_length": ("three-quarter", "long")}),
+    ("shorts", "pants", {"garment_length": "shorts"}),
+    ("capris", "pants", {"garment_length": "capri"}),
+    ("miniskirt", "skirt", {"garment_length": "mini"}),
+    ("maxi skirt", "skirt", {"garment_length": ("maxi", "ankle")}),
+]
 
 SLEEVE = {
     "none": ["sleeveless", "no sleeves"],
@@ -78,5 +96,6 @@ TABLES: dict[str, dict] = {
 def phrase_index() -> list[tuple[str, str, object]]:
     """(phrase, attribute, value) for every phrase, longest first (for greedy parsing)."""
     out = [(p, attr, value) for attr, table in TABLES.items() for value, phrases in table.items() for p in phrases]
+    out += [(p, "category", category) for p, category, _ in CONTEXT_NAMES]
     out += [(p, flag, True) for flag, phrases in FLAGS.items() for p in phrases]
     return sorted(out, key=lambda t: -len(t[0]))
