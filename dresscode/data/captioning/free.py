@@ -2,8 +2,8 @@
 
 The paper's captions ("t-shirt, short sleeves, hip length") are one register; users write sentences
 ("a cropped tee that stops above the waist", "relaxed cardigan with elbow sleeves"). A model trained
-on the comma form alone reads the sentence form poorly (held-out category accuracy 94% against 71% at
-stop 14), so the offline captioner mixes in captions composed here: an optional article, adjectives
+on the comma form alone reads the sentence form poorly (held-out category accuracy 94% on comma-form
+prompts against 71% on free wording), so the offline captioner mixes in captions composed here: an optional article, adjectives
 before the garment's name, clauses after it. The name comes from :data:`vocabulary.CATEGORY` or from
 :data:`vocabulary.CONTEXT_NAMES` (names that hold only for some attribute values: shorts are short
 pants, a romper a short-legged jumpsuit). Deterministic for a given ``random.Random``.
@@ -115,13 +115,11 @@ def compose_free_caption(attributes: dict, stated: dict, rng: random.Random) -> 
         words = table.get(attr if value is True else value)
         if not words:
             continue
-        adjectives, clauses = words
-        if adjectives and (not clauses or rng.random() < 0.4) and len(before) < 2:
+        adjectives, clauses = words          # every value has clauses; some have no adjective
+        if adjectives and rng.random() < 0.4 and len(before) < 2:
             before.append(rng.choice(adjectives))
-        elif clauses:
-            after.append(rng.choice(clauses))
         else:
-            after.append(f"that is {rng.choice(adjectives)}")
+            after.append(rng.choice(clauses))
     rng.shuffle(before)
     rng.shuffle(after)
     opener = rng.choice(OPENERS)

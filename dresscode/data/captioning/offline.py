@@ -19,9 +19,9 @@ from pathlib import Path
 from typing import Sequence
 
 from dresscode.data.captioning import vocabulary as V
-from dresscode.data.captioning.free import compose_free_caption, name_options
 from dresscode.data.captioning.base import (PROMPT_VERSION, CaptionRequest, CaptionResult, check_caption,
                                             register_captioner)
+from dresscode.data.captioning.free import compose_free_caption, name_options
 
 SLEEVELESS_CATEGORIES = {"sleeveless top", "sleeveless jacket", "sleeveless dress"}
 OPEN_CATEGORIES = {"jacket", "sleeveless jacket", "hooded jacket"}
