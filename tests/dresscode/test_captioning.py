@@ -63,8 +63,7 @@ def test_sentence_captions_mix_in_and_name_the_right_garment(garments):
             assert parse_caption(c)["category"] == attrs["category"], (attrs, c)
             if "shorts" in c.replace("shorts-length", ""):
                 assert attrs["garment_length"] == "shorts", c
-            if c.startswith(("a pants", "a trousers", "a shorts", "an ")):
-                assert not c.startswith(("a pants", "a trousers", "a shorts")), c
+            assert not c.startswith(("a pants", "a trousers", "a shorts")), c
     assert 0.25 <= sentences / total <= 0.55, sentences / total
 
 

@@ -124,7 +124,7 @@ def compose_free_caption(attributes: dict, stated: dict, rng: random.Random) -> 
     rng.shuffle(after)
     opener = rng.choice(OPENERS)
     head = " ".join(before + [name])
-    if opener.endswith(" a") or opener == "a":
+    if opener:                                # every opener ends in the article "a"
         article = "a pair of" if name in PLURAL_NAMES else "an" if head[0] in "aeiou" and not head.startswith("one") else "a"
         opener = opener[:-1] + article
     text = " ".join(w for w in (opener, head) if w)

@@ -11,17 +11,17 @@ sleeves that falls past the hips"). Never colour or material: every caption pass
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import random
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
+from dresscode.data.captioning import free
 from dresscode.data.captioning import vocabulary as V
 from dresscode.data.captioning.base import (PROMPT_VERSION, CaptionRequest, CaptionResult, check_caption,
                                             register_captioner)
-from dresscode.data.captioning.free import compose_free_caption, name_options
 
 SLEEVELESS_CATEGORIES = {"sleeveless top", "sleeveless jacket", "sleeveless dress"}
 OPEN_CATEGORIES = {"jacket", "sleeveless jacket", "hooded jacket"}
@@ -63,13 +63,13 @@ def stated_attributes(attributes: dict) -> dict:
     return out
 
 
+@functools.cache
 def composer_digest() -> str:
-    """A digest of the code that composes offline captions (this module, the vocabulary, the sentences)."""
-    from dresscode.data.captioning import free
-
+    """A digest of the code that composes offline captions (this module, the vocabulary, the sentences);
+    read once a process (a captioner is built per chunk)."""
     h = hashlib.sha256()
-    for module in (V, free, sys.modules[__name__]):
-        h.update(Path(module.__file__).read_bytes())
+    for path in (V.__file__, free.__file__, __file__):
+        h.update(Path(path).read_bytes())
     return h.hexdigest()[:12]
 
 
@@ -88,16 +88,16 @@ def compose_caption_stating(attributes: dict, rng: random.Random, *, keep_p: flo
     """One caption and the attributes it states (its name's implications included); a sentence with
     probability ``free_p``, else the paper's comma form."""
     category = attributes["category"]
-    free = free_p > 0 and rng.random() < free_p
+    sentence = free_p > 0 and rng.random() < free_p
     features = list(stated_attributes(attributes).items())
     kept = [f for f in features if rng.random() < keep_p]
     if len(kept) < min(min_features, len(features)):
         kept = rng.sample(features, min(min_features, len(features)))
     rng.shuffle(kept)
     stated = {"category": category, **implied_attributes(category), **dict(kept)}
-    if free:
-        return compose_free_caption(attributes, dict(kept), rng), stated
-    head = rng.choice(name_options(attributes))
+    if sentence:
+        return free.compose_free_caption(attributes, dict(kept), rng), stated
+    head = rng.choice(free.name_options(attributes))
     phrases = [rng.choice(V.FLAGS[attr]) if value is True else rng.choice(V.TABLES[attr][value])
                for attr, value in kept]
     return ", ".join([head] + phrases), stated
