@@ -233,6 +233,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--temperature", type=float, default=SampleConfig.temperature)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int)
+    ap.add_argument("--candidates", type=int, default=SampleConfig.candidates,
+                    help="patterns drawn per sample, the one the prompt's parsed attributes agree with kept "
+                         "(verified sampling; 1: the model alone)")
     ap.add_argument("--panel-redraws", type=int, default=SampleConfig.panel_redraws,
                     help="draws again of a finished panel validation would reject (0: off, for comparison)")
     args = ap.parse_args(argv)
@@ -244,7 +247,8 @@ def main(argv: list[str] | None = None) -> int:
     from tqdm import tqdm
 
     bar = tqdm(total=len(prompts) * args.samples, unit="pattern", desc="held-out")
-    config = SampleConfig(guidance=args.guidance, temperature=args.temperature, panel_redraws=args.panel_redraws)
+    config = SampleConfig(guidance=args.guidance, temperature=args.temperature, panel_redraws=args.panel_redraws,
+                          candidates=args.candidates)
     summary, rows = evaluate(sampler, prompts, refs, samples=args.samples, seed=args.seed, batch=args.batch,
                              config=config, progress=lambda done, total: bar.update(done - bar.n))
     bar.close()

@@ -68,6 +68,12 @@ class SampleConfig:
     max_attempts: int = 4         # draws per pattern; a pattern failing validation is drawn again
     validate: bool = True         # check decoded patterns (dresscode.pattern.validate)
     panel_redraws: int = 3        # draws again of a finished panel whose outline validation would reject
+    candidates: int = 1           # patterns drawn per prompt; > 1 keeps the one the prompt's attributes
+                                  # best agree with (dresscode.sewinggpt.verify: geometry reader vs parser)
+
+    def __post_init__(self):
+        if self.candidates < 1:
+            raise ValueError(f"SampleConfig.candidates must be >= 1, got {self.candidates}")
 
 
 # --- the grammar ---------------------------------------------------------------------------------
@@ -280,6 +286,8 @@ class Generated:
     pattern: object | None
     problems: list[str]
     attempts: int
+    agreement: tuple[int, int] | None = None  # verified sampling: (category agrees, other attributes agreeing)
+    candidates: int = 1                       # patterns drawn to choose this one from
 
     @property
     def valid(self) -> bool:
@@ -360,8 +368,11 @@ class PatternSampler:
 
     def generate(self, prompts: list[str] | str, *, seed: int = 0, config: SampleConfig = SampleConfig(),
                  prefix=None) -> Generation:
-        """One pattern per prompt; failing ones are drawn again (seed + attempt), up to max_attempts."""
+        """One pattern per prompt; failing ones are drawn again (seed + attempt), up to max_attempts.
+        With ``config.candidates`` k > 1, k are drawn per prompt (one batch) and the best verified kept."""
         prompts = [prompts] if isinstance(prompts, str) else list(prompts)
+        if config.candidates > 1:
+            return self._generate_verified(prompts, seed=seed, config=config, prefix=prefix)
         started = time.perf_counter()
         items: list[Generated | None] = [None] * len(prompts)
         pending, regenerated, counters = list(range(len(prompts))), 0, {}
@@ -380,6 +391,34 @@ class PatternSampler:
             pending = still
         return Generation(items, regenerated=regenerated, failed=len(pending),
                           seconds=time.perf_counter() - started, counters=counters)
+
+    def _generate_verified(self, prompts: list[str], *, seed: int, config: SampleConfig, prefix) -> Generation:
+        from dresscode.sewinggpt import verify
+
+        k, started = config.candidates, time.perf_counter()
+        # one draw per candidate: a prompt none of whose k candidates is valid is drawn again as a whole below
+        one = replace(config, candidates=1, max_attempts=1)
+        drawn = self.generate([p for p in prompts for _ in range(k)], seed=seed, config=one, prefix=prefix)
+        items, counters = [], dict(drawn.counters)
+        regenerated = failed = 0
+        for i, prompt in enumerate(prompts):
+            group = drawn.items[i * k:(i + 1) * k]
+            best, agreement = verify.pick(group, verify.wanted_attributes(prompt))
+            item = replace(group[best], agreement=agreement, candidates=k)
+            if not item.valid and config.max_attempts > 1:  # none of the k: draw single patterns as usual
+                again = self.generate([prompt], seed=seed + 7_919 * (i + 1),
+                                      config=replace(config, candidates=1, max_attempts=config.max_attempts - 1),
+                                      prefix=prefix)
+                got = again.items[0]
+                item = replace(got, attempts=got.attempts + 1, candidates=k)
+                regenerated, failed = regenerated + 1 + again.regenerated, failed + again.failed
+                counters = {c: counters.get(c, 0) + v for c, v in again.counters.items()}
+            elif not item.valid:
+                failed += 1
+            items.append(item)
+        counters["candidates"] = counters.get("candidates", 0) + k * len(prompts)
+        return Generation(items, regenerated=regenerated, failed=failed, seconds=time.perf_counter() - started,
+                          counters=counters)
 
     def complete(self, partial, prompt: str, *, count: int = 1, seed: int = 0,
                  config: SampleConfig = SampleConfig()) -> Generation:

@@ -103,6 +103,14 @@ def test_parser_reads_free_wording():
     assert parse_caption("a sleeveless dress, midi")["sleeve_length"] == "none"
 
 
+def test_parser_reads_negations():
+    assert parse_caption("a straight vest, not flared")["flare"] == "none"
+    assert parse_caption("a flared skirt")["flare"] == "flared"
+    assert parse_caption("skirt, no waistband")["waistband"] is False
+    assert "flare" not in parse_caption("a dress, not too flared")  # how much: not said
+    assert "fit" not in parse_caption("trousers, not tight")       # which fit: not said
+
+
 def test_captions_of_real_2021_templates(shared_data):
     templates = load_templates_2021(shared_data / "templates-2021")
     rng = np.random.default_rng(0)

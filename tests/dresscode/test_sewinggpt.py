@@ -251,6 +251,47 @@ def test_generate_regenerates_failures_and_counts_them(trained):
     assert gen.regenerated == sum(i.attempts - 1 for i in gen.items)
 
 
+def test_verified_sampling_keeps_the_candidate_whose_geometry_agrees(trained):
+    from dresscode.sewinggpt import verify
+
+    sampler = PatternSampler.from_dir(trained / "model", device="cpu")
+    prompts = ["pants", "sleeveless top, cropped"]
+    config = SampleConfig(max_panels=4, candidates=3)
+    gen = sampler.generate(prompts, seed=5, config=config)
+    assert len(gen.items) == 2 and gen.counters["candidates"] == 6
+    # the candidates are the rows of one plain draw of each prompt repeated 3 times, same seed
+    plain = sampler.generate([p for p in prompts for _ in range(3)], seed=5,
+                             config=replace(config, candidates=1, max_attempts=1))
+    for i, item in enumerate(gen.items):
+        group = plain.items[3 * i:3 * i + 3]
+        assert item.candidates == 3
+        if item.attempts > 1:  # none of the three was valid: drawn again singly
+            assert not any(g.valid for g in group)
+            continue
+        wanted = verify.wanted_attributes(prompts[i])
+        scores = [verify.score(g.pattern, wanted) for g in group if g.valid]
+        assert item.valid and item.agreement == max(scores)
+        first_best = next(g for g in group if g.valid and verify.score(g.pattern, wanted) == max(scores))
+        assert np.array_equal(item.tokens, first_best.tokens)
+
+
+def test_verify_picks_by_category_first_then_attributes():
+    from dresscode.sewinggpt import verify
+
+    class C:
+        def __init__(self, pattern, valid=True):
+            self.pattern, self.valid = pattern, valid
+
+    (_, skirt), (_, pants) = garment_patterns(1, ("skirt_2_panels", "pants"))
+    want = {"category": "pants", **{k: v for k, v in verify.read_values(pants).items() if k == "garment_length"}}
+    assert verify.pick([C(skirt), C(pants)], want) == (1, (1, 1))
+    assert verify.pick([C(pants, valid=False), C(skirt)], want)[0] == 1  # the only valid one
+    assert verify.pick([C(skirt, valid=False)], want) == (0, None)
+    assert verify.pick([C(skirt), C(pants)], {})[0] == 0  # nothing stated: the first valid one
+    with pytest.raises(ValueError, match="candidates"):
+        SampleConfig(candidates=0)
+
+
 def test_completion_continues_the_partial_pattern(trained):
     sampler = PatternSampler.from_dir(trained / "model", device="cpu")
     (_, pattern), = garment_patterns(1, ("pants",))

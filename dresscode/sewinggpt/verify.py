@@ -1,0 +1,60 @@
+"""Verified sampling: of several candidates drawn for one prompt, keep the one whose geometry says what
+the prompt asks for.
+
+The prompt is read by the offline parser (:func:`dresscode.assistant.parser.parse_caption`: the
+captioning vocabulary, longest phrase first, with what a common name implies), each valid candidate
+by the geometry attribute reader (:func:`dresscode.garments.attributes.read_attributes`). A
+candidate's score is (category agrees, number of other stated attributes that agree); the best
+score wins, the first drawn on a tie. Attributes the parser does not find in the prompt constrain
+nothing, so a prompt in words the vocabulary lacks falls back to the first valid candidate.
+
+Candidates are drawn as one batch (``SampleConfig.candidates`` rows per prompt), which on a GPU
+costs little more than one row; on 2 CPU cores a batch of 4 takes about twice a single pattern.
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+
+CHECKED = ("category", "sleeve_length", "garment_length", "fit", "neckline_depth", "flare",
+           "waistband", "hood", "open_front")
+
+
+def wanted_attributes(prompt: str) -> dict:
+    """The attributes ``prompt`` states (or its garment name implies), as plain values."""
+    from dresscode.assistant.parser import parse_caption
+
+    found = parse_caption(prompt)
+    return {k: (v.value if isinstance(v, Enum) else v) for k, v in found.items() if k in CHECKED}
+
+
+def read_values(pattern) -> dict:
+    """The geometry reader's values of the checked attributes, as plain values."""
+    from dresscode.garments.attributes import read_attributes
+
+    attrs = read_attributes(pattern)
+    out = {}
+    for k in CHECKED:
+        v = getattr(attrs, k)
+        out[k] = v.value if isinstance(v, Enum) else v
+    return out
+
+
+def score(pattern, wanted: dict) -> tuple[int, int]:
+    """(1 if the category agrees or is not stated, else 0; agreeing other attributes)."""
+    got = read_values(pattern)
+    category = int(wanted.get("category", got["category"]) == got["category"])
+    others = sum(got.get(k) == v for k, v in wanted.items() if k != "category")
+    return category, others
+
+
+def pick(candidates: list, wanted: dict) -> tuple[int, tuple[int, int] | None]:
+    """Index of the best valid candidate (``.valid``, ``.pattern``) and its score; (0, None) if none is valid."""
+    best, best_score = None, None
+    for i, c in enumerate(candidates):
+        if not c.valid:
+            continue
+        s = score(c.pattern, wanted)
+        if best_score is None or s > best_score:
+            best, best_score = i, s
+    return (0, None) if best is None else (best, best_score)
