@@ -45,7 +45,7 @@ def _sample_config(args: argparse.Namespace):
     from dresscode.sewinggpt.sample import SampleConfig
 
     return SampleConfig(temperature=args.temperature, top_p=args.top_p, guidance=args.guidance,
-                        max_attempts=args.attempts, max_panels=args.max_panels)
+                        max_attempts=args.attempts, max_panels=args.max_panels, candidates=args.candidates)
 
 
 def _write(generation, out: Path, what: str) -> int:
@@ -59,7 +59,8 @@ def _write(generation, out: Path, what: str) -> int:
     save_pattern(item.pattern, out / "pattern.json")
     save_svg(item.pattern, out / "pattern.svg")
     facts = {"prompt": item.prompt, "attempts": item.attempts, "valid": item.valid, "problems": item.problems,
-             "panels": len(item.pattern.panels), "seconds": round(generation.seconds, 3)}
+             "panels": len(item.pattern.panels), "seconds": round(generation.seconds, 3),
+             "candidates": item.candidates, "agreement": item.agreement}
     (out / "generation.json").write_text(json.dumps(facts, indent=1) + "\n")
     print(f"pattern: {out / 'pattern.json'} ({facts['panels']} panels, {item.attempts} attempt(s), "
           f"{generation.seconds:.1f} s)")
@@ -123,6 +124,8 @@ def _sampling_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--guidance", type=float, default=2.0, help="classifier-free guidance scale (1 = off)")
     p.add_argument("--attempts", type=int, default=4, help="draws before giving up on a valid pattern")
     p.add_argument("--max-panels", type=int, default=30, help="at most this many panels (the format's limit: 30)")
+    p.add_argument("--candidates", type=int, default=1, help="patterns drawn (one batch), the one whose geometry "
+                   "agrees best with the prompt kept (verified sampling; 1: off)")
     p.add_argument("--device", default="auto", help="auto, cpu or cuda")
     p.add_argument("--threads", type=int, default=1, help="CPU threads (one decode step is small matrix-vector "
                    "work: one thread is as fast, and much faster on a busy machine; 0 = torch's default)")

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # On the GPU machine, sourced by session_single.sh and session_finish.sh after the models are packed:
-# the GPU sample benchmark, the held-out evaluation (both prompt sets), the texture benchmark (when a texture model was
+# the GPU sample benchmark, the held-out evaluation (both prompt sets, then set A with verified sampling), the texture benchmark (when a texture model was
 # trained), the training-throughput benchmark (TRAIN_BENCH_FLAGS, e.g. --compile) and, where
 # session_drape.sh installed warp, one drape process alone; each at most LIMIT s. bench.tar in $OUT is
 # rewritten after every step, so a call cut short still brings back each report finished before.
@@ -12,6 +12,8 @@ timeout "$LIMIT" python3 -m dresscode.evaluate.sewinggpt_eval /root/run/model --
   --out /root/bench/eval --device cuda --batch 256 2>&1 | tail -30; save
 timeout "$LIMIT" python3 -m dresscode.evaluate.sewinggpt_eval /root/run/model --tokens /root/carry/tokens \
   --prompts dresscode/evaluate/heldout_prompts_b.json --out /root/bench/eval_b --device cuda --batch 176 2>&1 | tail -4; save
+timeout "$LIMIT" python3 -m dresscode.evaluate.sewinggpt_eval /root/run/model --tokens /root/carry/tokens \
+  --out /root/bench/eval_verified --device cuda --batch 128 --candidates 4 2>&1 | tail -4; save
 [ -d /root/texrun ] && timeout "$LIMIT" python3 -m benchmarks.texture --model /root/texrun --devices cuda \
   --text-cache /root/carry/texcache/captions.safetensors --json /root/bench/texture.json 2>&1 | tail -6; save
 timeout "$LIMIT" python3 -m benchmarks.train --preset small paper --batch 64 --steps 10 ${TRAIN_BENCH_FLAGS:-} \

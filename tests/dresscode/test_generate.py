@@ -165,9 +165,12 @@ def test_chunk_keys_follow_what_changes_the_samples():
     elsewhere = replace(CONFIG, devices=("cuda:0", "cuda:1"), threads=4)
     assert [c.key for c in make_chunks(specs, elsewhere, "m" * 64)] == key
     for other in (make_chunks(specs, replace(CONFIG, temperature=0.5), "m" * 64), make_chunks(specs, CONFIG, "n" * 64),
-                  make_chunks([PromptSpec("trousers", 3), specs[1]], CONFIG, "m" * 64)):
+                  make_chunks([PromptSpec("trousers", 3), specs[1]], CONFIG, "m" * 64),
+                  make_chunks(specs, replace(CONFIG, candidates=4), "m" * 64)):
         assert other[0].key != key[0]
     assert make_chunks([specs[0], PromptSpec("a dress", 2)], CONFIG, "m" * 64)[0].key == key[0]
+    assert "candidates" not in CONFIG.result_fields()  # runs from before verified sampling keep their keys
+    assert CONFIG.sample_config().candidates == 1 and replace(CONFIG, candidates=3).sample_config().candidates == 3
     with pytest.raises(ValueError, match="multiple of batch size"):
         GenerateConfig(batch_size=4, shard_size=6)
 
