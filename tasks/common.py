@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import uuid
 from pathlib import Path
 
 TRANSIENT = (OSError, TimeoutError, ConnectionError)
@@ -16,6 +18,28 @@ def retry_transient(task, task_run, state) -> bool:
     except Exception:  # noqa: BLE001 - anything else is deterministic: a retry would fail again
         return False
     return False
+
+
+def folder_id(folder: str | Path) -> str:
+    """A random id kept in ``FOLDER/.cache-id``, made on first use (the folder too).
+
+    Task cache keys that name an output folder take this id rather than the folder's path alone: a folder
+    deleted and made again gets a new id, so the cache never hands back results whose files are gone
+    (the work itself still resumes from whatever files are there).
+    """
+    path = Path(folder) / ".cache-id"
+    if not path.is_file():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        new = uuid.uuid4().hex[:16]
+        tmp = path.with_name(f".cache-id.{new}.tmp")
+        tmp.write_text(new)
+        try:
+            os.link(tmp, path)  # the first writer wins; a concurrent one reads the winner's id
+        except FileExistsError:
+            pass
+        finally:
+            tmp.unlink()
+    return path.read_text().strip()
 
 
 def result_storage(folder: str | Path) -> Path:

@@ -8,7 +8,7 @@ from prefect import task
 
 from dresscode.drape import batch
 from dresscode.drape.config import DrapeConfig
-from tasks.common import retry_transient
+from tasks.common import folder_id, retry_transient
 
 
 @task(name="plan-drape", tags=["drape"])
@@ -19,7 +19,9 @@ def plan_drape(source: str, out: str, per_category: int = 2, seed: int = 0, limi
 
 def _drape_cache_key(context, parameters) -> str:
     item = batch.DrapeItem(**parameters["item"])
-    return f"drape-{batch.drape_key(item, parameters['config'], parameters.get('body'))}-{item.out_dir}"
+    # the folder's id too: a deleted garment folder is draped again, not read from the cache
+    key = batch.drape_key(item, parameters["config"], parameters.get("body"))
+    return f"drape-{key}-{item.out_dir}-{folder_id(item.out_dir)}"
 
 
 @task(name="drape-garment", tags=["drape", "gpu"], retries=1, retry_delay_seconds=[5],

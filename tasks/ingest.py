@@ -13,7 +13,7 @@ from prefect import task
 from dresscode.config import IngestConfig
 from dresscode.data import ingest
 from dresscode.data.sources import IngestItem, ItemKind
-from tasks.common import retry_transient
+from tasks.common import folder_id, retry_transient
 
 
 def _item_from_dict(d: dict) -> IngestItem:
@@ -53,9 +53,10 @@ def _chunk_cache_key(context, parameters) -> str:
     config = parameters["config"]
     i = parameters["index"]
     items = plan.items[i * config.chunk_size:(i + 1) * config.chunk_size]
-    # the output folder is part of the key: a cached result names a part file in that folder
+    # the output folder is part of the key (a cached result names a part file in it), by path and by its
+    # id: a dataset folder deleted and built again is not served from the cache
     where = hashlib.sha256(str(Path(parameters["version_dir"]).resolve()).encode()).hexdigest()[:12]
-    return f"ingest-chunk-{ingest.chunk_key(items, config)}-{i}-{where}"
+    return f"ingest-chunk-{ingest.chunk_key(items, config)}-{i}-{where}-{folder_id(parameters['version_dir'])}"
 
 
 @task(name="ingest-chunk", tags=["ingest"], retries=2, retry_delay_seconds=[2, 10],

@@ -10,12 +10,14 @@ from prefect import task
 from dresscode.config import TokenizerConfig, config_hash
 from dresscode.data.ingest import resolve_dataset
 from dresscode.tokens import pipeline
+from tasks.common import folder_id
 
 
 def _cache_key(context, parameters) -> str:
     vdir = resolve_dataset(parameters["dataset"])
     caps = vdir / "captions.parquet"
     where = hashlib.sha256(str(Path(parameters["out"]).resolve()).encode()).hexdigest()[:12]
+    where += "-" + folder_id(parameters["out"])  # a deleted tokens folder is tokenized again, not read from the cache
     return "tokenize-" + config_hash(parameters["config"], extra={
         "dataset": vdir.name, "captions": caps.stat().st_mtime_ns if caps.exists() else None, "out": where})
 

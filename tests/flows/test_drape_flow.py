@@ -7,6 +7,7 @@ cache (stats.json keyed by spec, body and config); tasks are testable with ``tas
 from __future__ import annotations
 
 import json
+import shutil
 from dataclasses import asdict, replace
 
 import pyarrow as pa
@@ -55,6 +56,9 @@ def test_flow_isolates_failures_and_caches(tmp_path, shared_data):
 
     again = drape_flow(str(vdir), str(out), TINY, device="cpu", show_progress=False)
     assert all(r["cached"] for r in again["rows"]) and again["rows"][0]["key"] == first["rows"][0]["key"]
+    shutil.rmtree(out / "skirt")  # deleted: draped again, not a cached row naming files that are gone
+    third = {r["garment_id"]: r for r in drape_flow(str(vdir), str(out), TINY, device="cpu", show_progress=False)["rows"]}
+    assert not third["skirt"]["cached"] and (out / "skirt" / "garment.glb").is_file()
 
 
 def test_tasks_are_thin_and_testable_with_fn(tmp_path, shared_data):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 
 import pyarrow.parquet as pq
 from prefect.artifacts import Artifact
@@ -26,6 +27,10 @@ def test_flow_builds_then_finds_its_dataset(tmp_path, shared_data):
     assert second["cached"] and second["version"] == first["version"]
     art = Artifact.get("ingest-summary")
     assert art is not None and first["version"] in art.data
+    shutil.rmtree(tmp_path / "ds")  # deleted: built again, never a cached result naming files that are gone
+    third = ingest_flow(sources, str(tmp_path / "ds"), CONFIG, show_progress=False)
+    assert not third["cached"] and pq.read_table(resolve_dataset(tmp_path / "ds") / "manifest.parquet").num_rows \
+        == manifest.num_rows
 
 
 def test_tasks_are_thin_and_testable_with_fn(tmp_path):
