@@ -49,7 +49,7 @@ MANIFEST = pa.schema([
     pa.field("valid", pa.bool_(), nullable=False),         # decoded and passed validation
     pa.field("attempts", pa.int16(), nullable=False),      # draws made (max_attempts when invalid)
     pa.field("problem", pa.string()),                      # the first problem of the last draw; null when valid
-    pa.field("problem_kind", pa.string()),                 # PatternError kind, or "decode"; null when valid
+    pa.field("problem_kind", pa.string()),                 # PatternError kind, "decode" or "extent"; null when valid
     pa.field("panel_count", pa.int16(), nullable=False),   # 0 when nothing decoded
     pa.field("edge_count", pa.int16(), nullable=False),
     pa.field("stitch_count", pa.int16(), nullable=False),
@@ -126,7 +126,9 @@ def write_sample(out: Path, item: Item, generated) -> dict:
     facts.update(panel_count=pattern.panel_count, edge_count=pattern.edge_count(), stitch_count=len(pattern.stitches))
     if not generated.valid:
         first = find_problems(pattern, first_only=True)
-        return {**facts, "problem_kind": first[0].kind if first else "invalid"}
+        # "extent": validation passes it, but a panel is far larger than any the model was trained on
+        kind = first[0].kind if first else "extent" if facts["problem"].startswith("extent:") else "invalid"
+        return {**facts, "problem_kind": kind}
     return {**facts, **attributes(pattern)}
 
 

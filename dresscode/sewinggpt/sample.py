@@ -310,8 +310,13 @@ class Generation:
 class PatternSampler:
     """A trained model folder, its text encoder and statistics, ready to sample patterns."""
 
-    def __init__(self, model: SewingGPT, encoder, stats, *, name: str = "sewinggpt", data_max_panels: int | None = None):
+    EXTENT_MARGIN = 1.25  # a panel more than this times wider or taller than any training panel is rejected
+
+    def __init__(self, model: SewingGPT, encoder, stats, *, name: str = "sewinggpt", data_max_panels: int | None = None,
+                 data_max_extent: tuple[float, float] | None = None):
         self.model, self.encoder, self.stats, self.name = model.eval(), encoder, stats, name
+        # validation passes a 4.5 m hood strip; the training data's largest panels bound what is plausible
+        self.extent_cap = None if data_max_extent is None else np.asarray(data_max_extent, float) * self.EXTENT_MARGIN
         self.device = model.head.weight.device
         # END is forced this many panels in: two more than the longest training garment (a model past what it
         # saw wanders on; one such row in a batch would keep every row decoding to MAX_PANELS)
@@ -327,8 +332,9 @@ class PatternSampler:
             dtype = "bfloat16" if torch.device(device).type == "cuda" else "float32"
         loaded = load_model(path, device=device, dtype=getattr(torch, dtype))
         encoder = text_encoder or build_text_encoder(loaded.text_encoder, device=device)
-        return cls(loaded.model, encoder, loaded.stats, name=Path(path).name,
-                   data_max_panels=loaded.config.get("data", {}).get("max_panels"))
+        data = loaded.config.get("data", {})
+        return cls(loaded.model, encoder, loaded.stats, name=Path(path).name, data_max_panels=data.get("max_panels"),
+                   data_max_extent=data.get("max_panel_extent_cm"))
 
     def memory(self, prompts: list[str], guidance: float) -> tuple[TextMemory, bool]:
         """Text memory of the prompts, plus B unconditional rows when guidance != 1."""
@@ -353,14 +359,21 @@ class PatternSampler:
 
     def decode(self, tokens: np.ndarray, prompt: str, attempts: int, validate: bool) -> Generated:
         from dresscode.errors import DressCodeError
-        from dresscode.tokens.codec import decode_tokens
+        from dresscode.tokens.codec import decode_tokens, panel_extents
 
         try:
             pattern = decode_tokens(tokens, self.stats, name=self.name)
         except (DressCodeError, ValueError) as err:
             return Generated(prompt, tokens, None, [f"decode: {err}"], attempts)
         problems = []
-        if validate:
+        if validate and self.extent_cap is not None:
+            extents = panel_extents(tokens, self.stats)
+            over = np.nonzero((extents > self.extent_cap).any(axis=1))[0]
+            if len(over):
+                (w, h), (cw, ch) = extents[over[0]], self.extent_cap / self.EXTENT_MARGIN
+                problems.append(f"extent: panel_{over[0]} is {w:.0f} x {h:.0f} cm, far beyond the training data's "
+                                f"widest ({cw:.0f} cm) or tallest ({ch:.0f} cm) panel")
+        if validate and not problems:
             from dresscode.pattern.validate import find_problems
 
             problems = [str(p) for p in find_problems(pattern, first_only=True)]

@@ -427,7 +427,8 @@ def save(run: Run, *, final: bool = False) -> dict:
         ckpt.save_model(run.out / "model", run.model, text_encoder=run.text_record, stats=run.stats,
                         dtype=run.config.export_dtype, card=model_card(run, summary),
                         extra={"training": {k: summary[k] for k in ("steps", "epochs", "train_loss", "val_loss")},
-                               "data": {"max_panels": data_max_panels(run)}})
+                               "data": {"max_panels": data_max_panels(run),
+                                        "max_panel_extent_cm": data_max_panel_extent(run)}})
         summary["model_bytes"] = (run.out / "model" / "model.safetensors").stat().st_size
         write_metrics(run.out, run.metrics)
         ckpt._write_json(run.out / "summary.json", summary)
@@ -441,6 +442,19 @@ def data_max_panels(run: Run) -> int:
     from dresscode.tokens.format import PANEL_TOKENS
 
     return max((len(t) - 2) // PANEL_TOKENS for t in run.train_loader.dataset._load()[1])
+
+
+def data_max_panel_extent(run: Run) -> list[float]:
+    """The widest and the tallest panel of the training garments (cm; the sampler rejects far larger ones).
+    Computed once a run (numpy on the edge tokens: about 1 s per 10,000 garments)."""
+    if "max_panel_extent_cm" not in run.state:
+        from dresscode.tokens.codec import panel_extents
+
+        top = np.zeros(2)
+        for t in run.train_loader.dataset._load()[1]:
+            top = np.maximum(top, panel_extents(t, run.stats).max(axis=0))
+        run.state["max_panel_extent_cm"] = [round(float(v), 2) for v in top]
+    return run.state["max_panel_extent_cm"]
 
 
 def make_summary(run: Run, *, final: bool) -> dict:

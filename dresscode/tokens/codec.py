@@ -321,6 +321,17 @@ def features_to_pattern(features: list[PanelFeatures], *, name: str = "decoded")
                    panel_order=tuple(panels))
 
 
+def panel_extents(tokens, stats: NormStats) -> np.ndarray:
+    """(panels, 2): the width and height (cm) of each panel's vertices in its own plane, straight from a
+    well-formed token sequence (no decoding of the rest: fast enough for every training garment)."""
+    seq = np.asarray(tokens, dtype=np.int64)[1:]
+    n = int(np.argmax(seq == F.END)) // F.PANEL_TOKENS if (seq == F.END).any() else len(seq) // F.PANEL_TOKENS
+    e = seq[:n * F.PANEL_TOKENS].reshape(n, F.PANEL_TOKENS)[:, F.E_OFF:F.R_OFF].reshape(n, F.K, 4)
+    real = ~(e == F.PAD).any(axis=2, keepdims=True)
+    xy = (e[..., :2] - F.C) / F.C_E * stats.edge_std[:2] + stats.edge_mean[:2]
+    return np.where(real, xy, -np.inf).max(axis=1) - np.where(real, xy, np.inf).min(axis=1)
+
+
 def decode_tokens(tokens, stats: NormStats, *, name: str = "decoded") -> Pattern:
     """Token sequence -> Pattern (validate it separately: decoding checks only the format)."""
     return features_to_pattern(decode_features(tokens, stats), name=name)

@@ -226,6 +226,27 @@ def test_panel_redraws_replace_rejected_panels_only(trained):
         decode_features(seq, sampler.stats)
 
 
+def test_panels_far_larger_than_the_training_data_are_rejected(trained, tokens_dir):
+    from dresscode.tokens.codec import panel_extents
+    from dresscode.tokens.shards import read_rows, shard_paths
+
+    config = json.loads((trained / "model" / "config.json").read_text())
+    stats = ckpt.load_model(trained / "model").stats
+    train = [r["tokens"] for p in shard_paths(tokens_dir) for r in read_rows(p, columns=("split", "tokens"))
+             if r["split"] == "train"]
+    widest = np.max([panel_extents(t, stats).max(axis=0) for t in train], axis=0)
+    assert np.allclose(config["data"]["max_panel_extent_cm"], widest, atol=0.01)
+    sampler = PatternSampler.from_dir(trained / "model", device="cpu")
+    assert np.allclose(sampler.extent_cap, widest * PatternSampler.EXTENT_MARGIN, atol=0.02)
+    plain = sampler.generate(["pants", "skirt 2 panels"], seed=0, config=SampleConfig(max_panels=4, max_attempts=1))
+    sampler.extent_cap = np.array([1.0, 1.0])  # every real panel is larger: each draw is rejected, with the reason
+    small = sampler.generate(["pants", "skirt 2 panels"], seed=0, config=SampleConfig(max_panels=4, max_attempts=1))
+    for a, b in zip(plain.items, small.items):
+        assert np.array_equal(a.tokens, b.tokens)  # the same draws, judged differently
+        if a.pattern is not None:
+            assert not b.valid and b.problems[0].startswith("extent: panel_")
+
+
 def test_generation_stops_two_panels_past_the_longest_training_garment(trained, tokens_dir):
     import pyarrow.parquet as pq
 
