@@ -425,7 +425,8 @@ class PatternSampler:
                 got = again.items[0]
                 item = replace(got, attempts=got.attempts + 1, candidates=k)
                 regenerated, failed = regenerated + 1 + again.regenerated, failed + again.failed
-                counters = {c: counters.get(c, 0) + v for c, v in again.counters.items()}
+                for c, v in again.counters.items():
+                    counters[c] = counters.get(c, 0) + v
             elif not item.valid:
                 failed += 1
             items.append(item)
