@@ -27,7 +27,10 @@ class OutlineGuard:
     """One-panel validation on tokens, from the edge statistics (cm) of the model's shards."""
 
     def __init__(self, edge_mean, edge_std, *, device: torch.device | str = "cpu",
-                 limits: ValidationConfig = DEFAULT_VALIDATION):
+                 limits: ValidationConfig = DEFAULT_VALIDATION, max_extent=None):
+        # max_extent (2,): the widest and tallest panel the sampler accepts (cm; None: any)
+        self.max_extent = None if max_extent is None else torch.as_tensor(max_extent, dtype=torch.float32,
+                                                                           device=device)
         self.mean = torch.as_tensor(edge_mean, dtype=torch.float32, device=device)  # (4,) x, y, cx, cy
         self.std = torch.as_tensor(edge_std, dtype=torch.float32, device=device)
         self.limits, self.samples = limits, limits.samples_per_edge
@@ -64,7 +67,8 @@ class OutlineGuard:
 
         The validator's geometric tests that one panel decides, with its limits: the outline crossing
         itself (curves at ``samples_per_edge`` points), a zero-length edge, an area too small, a curve
-        control too far out. Rows with no real edge (done, or padding) are not bad."""
+        control too far out; and, with ``max_extent``, a panel wider or taller than that (validation passes a
+        4.5 m strip, the sampler does not). Rows with no real edge (done, or padding) are not bad."""
         B, K = edges.shape[:2]
         real = (edges[..., 0] >= 0) & (edges[..., 0] <= VALUE_MAX)  # (B, K)
         n = real.sum(1, keepdim=True)  # (B, 1)
@@ -85,4 +89,9 @@ class OutlineGuard:
         bad |= (wild & curved & real).any(1)
         area = 0.5 * ((a[..., 0] * b[..., 1] - b[..., 0] * a[..., 1]) * live).sum(1)  # shoelace over the outline
         bad |= area.abs() < lim.min_area_cm2
+        if self.max_extent is not None:
+            inf = torch.tensor(float("inf"), device=edges.device)
+            top = torch.where(real[..., None], p0, -inf).max(1).values  # (B, 2) over the real vertices
+            low = torch.where(real[..., None], p0, inf).min(1).values
+            bad |= (top - low > self.max_extent).any(1)
         return bad & (n[:, 0] >= 3)

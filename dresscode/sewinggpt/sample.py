@@ -198,7 +198,7 @@ def pick(logits: torch.Tensor, allowed: torch.Tensor, config: SampleConfig,
 @torch.no_grad()
 def sample_tokens(model: SewingGPT, memory: TextMemory, batch: int, *, config: SampleConfig = SampleConfig(),
                   prefix: torch.Tensor | None = None, generator: torch.Generator | None = None,
-                  guided: bool = False, stats=None) -> tuple[torch.Tensor, torch.Tensor, dict]:
+                  guided: bool = False, stats=None, max_extent=None) -> tuple[torch.Tensor, torch.Tensor, dict]:
     """Sample ``batch`` sequences; returns tokens (B, T) (PAD after END), lengths (B,) and counters.
 
     ``memory`` has B rows, or 2B with ``guided`` (conditional rows first, then unconditional ones).
@@ -206,13 +206,14 @@ def sample_tokens(model: SewingGPT, memory: TextMemory, batch: int, *, config: S
     ``stats`` (the shards' NormStats) lets ``config.panel_redraws`` draw a finished panel again where
     validation would reject its outline: the whole batch steps back to the panel's first token, the
     rows whose panel passed replay their tokens (forced) and the others sample anew; panels are fixed
-    blocks, so every row is at the same panel and nothing but this panel is redrawn.
+    blocks, so every row is at the same panel and nothing but this panel is redrawn. ``max_extent``
+    (cm, width and height) redraws a panel larger than that the same way.
     """
     device = model.head.weight.device
     max_length = min(model.config.block_size, 2 + PANEL_TOKENS * config.max_panels)
     tokens = torch.full((batch, max_length), PAD, dtype=torch.long, device=device)
     redraw = stats is not None and config.panel_redraws > 0
-    outline = OutlineGuard.from_stats(stats, device) if redraw else None
+    outline = OutlineGuard.from_stats(stats, device, max_extent=max_extent) if redraw else None
     grammar = Grammar(batch, device, max_panels=config.max_panels, min_panels=config.min_panels)
     if prefix is None:
         tokens[:, 0] = START
@@ -353,7 +354,8 @@ class PatternSampler:
         config = replace(config, max_panels=max(config.min_panels, min(config.max_panels, self.panel_cap)))
         generator = torch.Generator(device=self.device).manual_seed(int(seed))
         tokens, lengths, counters = sample_tokens(self.model, memory, len(prompts), config=config, prefix=prefix,
-                                                  generator=generator, guided=guided, stats=self.stats)
+                                                  generator=generator, guided=guided, stats=self.stats,
+                                                  max_extent=self.extent_cap)
         tokens, lengths = tokens.cpu().numpy(), lengths.cpu().numpy()
         return [tokens[i, :lengths[i]].astype(np.int16) for i in range(len(prompts))], counters
 

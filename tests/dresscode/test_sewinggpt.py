@@ -195,6 +195,11 @@ def test_panel_check_agrees_with_validation():
     unit = OutlineGuard(np.zeros(4), np.ones(4))
     shapes = [[(0, 0), (10, 0), (10, 10), (0, 10)], [(0, 0), (10, 0), (0, 10), (10, 10)], [(0, 0), (10, 0), (20, 0.02)]]
     assert unit.panel_bad(torch.stack([panel(v) for v in shapes])).tolist() == [False, True, True]
+    square, wide = panel(shapes[0]), panel([(0, 0), (15, 0), (15, 3), (0, 3)])  # 10 x 10 and 15 x 3 cm
+    capped = OutlineGuard(np.zeros(4), np.ones(4), max_extent=(12.0, 8.0))  # at most 12 wide, 8 tall
+    assert capped.panel_bad(torch.stack([square, wide])).tolist() == [True, True]
+    assert OutlineGuard(np.zeros(4), np.ones(4), max_extent=(16.0, 11.0)).panel_bad(
+        torch.stack([square, wide])).tolist() == [False, False]
     patterns = [p for _, p in garment_patterns(2)]
     features = [pattern_features(p) for p in patterns]
     stats = fit_stats(features)
@@ -208,6 +213,7 @@ def test_panel_redraws_replace_rejected_panels_only(trained):
     from dresscode.sewinggpt.outline import OutlineGuard
 
     sampler = PatternSampler.from_dir(trained / "model", device="cpu")
+    sampler.extent_cap = None  # the outline alone here (this tiny model's panels are mostly far too large)
     guard = OutlineGuard.from_stats(sampler.stats)
     prompts = ["pants", "skirt 2 panels", "a t-shirt", ""] * 4
 
@@ -238,9 +244,11 @@ def test_panels_far_larger_than_the_training_data_are_rejected(trained, tokens_d
     assert np.allclose(config["data"]["max_panel_extent_cm"], widest, atol=0.01)
     sampler = PatternSampler.from_dir(trained / "model", device="cpu")
     assert np.allclose(sampler.extent_cap, widest * PatternSampler.EXTENT_MARGIN, atol=0.02)
-    plain = sampler.generate(["pants", "skirt 2 panels"], seed=0, config=SampleConfig(max_panels=4, max_attempts=1))
-    sampler.extent_cap = np.array([1.0, 1.0])  # every real panel is larger: each draw is rejected, with the reason
-    small = sampler.generate(["pants", "skirt 2 panels"], seed=0, config=SampleConfig(max_panels=4, max_attempts=1))
+    # after the panel redraws, a pattern with a panel over the cap is rejected with the reason
+    once = SampleConfig(max_panels=4, max_attempts=1, panel_redraws=0)
+    plain = sampler.generate(["pants", "skirt 2 panels"], seed=0, config=once)
+    sampler.extent_cap = np.array([1.0, 1.0])  # every real panel is larger
+    small = sampler.generate(["pants", "skirt 2 panels"], seed=0, config=once)
     for a, b in zip(plain.items, small.items):
         assert np.array_equal(a.tokens, b.tokens)  # the same draws, judged differently
         if a.pattern is not None:

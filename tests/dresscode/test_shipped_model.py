@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 import torch
 
@@ -37,3 +38,23 @@ def test_prompts_give_valid_patterns_of_the_asked_category(sampler):
     assert gen.failed == 0
     got = [read_attributes(item.pattern).category.value for item in gen.items]
     assert got == list(prompts.values())
+
+
+def test_panels_over_the_size_cap_are_drawn_again_while_sampling(sampler):
+    """With a cap at the median panel size, finished panels over it are redrawn in place: fewer remain."""
+    from dataclasses import replace
+
+    from dresscode.sewinggpt.sample import SampleConfig
+    from dresscode.tokens.codec import panel_extents
+
+    prompts, config = ["a knee-length skirt, flared", "pants, ankle-length"] * 2, SampleConfig(panel_redraws=0)
+    cap, sampler.extent_cap = sampler.extent_cap, None
+    try:
+        plain, _ = sampler.sample_tokens(prompts, seed=1, config=config)
+        sampler.extent_cap = np.median(np.concatenate([panel_extents(q, sampler.stats) for q in plain]), axis=0)
+        capped, counters = sampler.sample_tokens(prompts, seed=1, config=replace(config, panel_redraws=3))
+        over = [int(sum((panel_extents(q, sampler.stats) > sampler.extent_cap).any(axis=1).sum() for q in qs))
+                for qs in (plain, capped)]
+    finally:
+        sampler.extent_cap = cap
+    assert counters["panel_redraws"] > 0 and over[1] < over[0], (counters, over)
