@@ -9,6 +9,9 @@ With ``--model DIR`` a trained model samples real patterns (temperature 0.7, top
 without, a randomly initialised ``--preset`` model (default small) samples ``--panels`` panels of 14
 edges each (an untrained model almost never picks PAD or END), the slow end for the cache's gain.
 
+With ``--model`` and ``--verified K``, also the whole generation of one pattern per prompt (decoding,
+validation, the attribute reader) drawn alone and as the best of K verified candidates (one batch).
+
     python -m benchmarks.sample [--model RUN/model] [--batch 16] [--panels 3] [--threads 2] [--json out.json]
 """
 
@@ -40,8 +43,10 @@ def build(args, device: torch.device):
 
         sampler = PatternSampler.from_dir(args.model, device=str(device), dtype=str(dtype).split(".")[1])
         config = SampleConfig(max_panels=args.max_panels or 30)
+        stats = SimpleNamespace(edge_mean=sampler.stats.edge_mean, edge_std=sampler.stats.edge_std,
+                                max_extent=sampler.extent_cap)  # the panel size cap the sampler applies
         return (sampler.model, lambda b: sampler.memory([PROMPTS[i % len(PROMPTS)] for i in range(b)], config.guidance),
-                config, sampler.stats)
+                config, stats)
     torch.manual_seed(0)
     model = SewingGPT(preset(args.preset)).to(device=device, dtype=dtype).eval()
 
@@ -60,7 +65,7 @@ def timed(model, memory, guided, batch, config, seed, device, stats=None) -> tup
     sync()
     t0 = time.perf_counter()
     _, lengths, counters = sample_tokens(model, memory, batch, config=config, generator=generator, guided=guided,
-                                         stats=stats)
+                                         stats=stats, max_extent=getattr(stats, "max_extent", None))
     sync()
     return time.perf_counter() - t0, counters, lengths
 
@@ -119,6 +124,26 @@ def validity(args, device: torch.device) -> dict:
     return row
 
 
+def verified(args, device: torch.device) -> list[dict]:
+    """Seconds a pattern of PatternSampler.generate, one prompt at a time: alone, then best of ``--verified``."""
+    from dresscode.sewinggpt.sample import PatternSampler
+
+    sampler = PatternSampler.from_dir(args.model, device=str(device))
+    sampler.generate(PROMPTS[:1], seed=99, config=SampleConfig(max_panels=1))  # warm-up
+    rows, alone = [], None
+    for k in (1, args.verified):
+        t0 = time.perf_counter()
+        items = [sampler.generate([p], seed=i, config=SampleConfig(candidates=k)).items[0] for i, p in enumerate(PROMPTS)]
+        s = (time.perf_counter() - t0) / len(PROMPTS)
+        alone = alone or s
+        row = {"device": device_label(device, args.threads), "batch": 1, "variant": f"generate, {k} candidate(s)",
+               "s_per_pattern": round(s, 4), "vs_one_candidate": round(s / alone, 2),
+               "valid": sum(i.valid for i in items), "agreement": [i.agreement for i in items]}
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    return rows
+
+
 def device_label(device: torch.device, threads: int) -> str:
     return torch.cuda.get_device_name(device) if device.type == "cuda" else f"CPU ({threads} threads)"
 
@@ -135,6 +160,7 @@ def main(argv=None) -> int:
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--devices", nargs="*", default=["cpu"] + (["cuda"] if torch.cuda.is_available() else []))
     p.add_argument("--validity", type=int, default=0, help="with --model: draw this many patterns, count the valid")
+    p.add_argument("--verified", type=int, default=0, help="with --model: time generation with this many candidates")
     p.add_argument("--json", type=Path)
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
@@ -143,6 +169,8 @@ def main(argv=None) -> int:
         if args.model and args.validity:
             rows.append(validity(args, torch.device(name)))
         rows += run_device(args, torch.device(name))
+        if args.model and args.verified > 1:
+            rows += verified(args, torch.device(name))
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
     return 0

@@ -124,8 +124,9 @@ def _sampling_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--guidance", type=float, default=2.0, help="classifier-free guidance scale (1 = off)")
     p.add_argument("--attempts", type=int, default=4, help="draws before giving up on a valid pattern")
     p.add_argument("--max-panels", type=int, default=30, help="at most this many panels (the format's limit: 30)")
-    p.add_argument("--candidates", type=int, default=1, help="patterns drawn (one batch), the one whose geometry "
-                   "agrees best with the prompt kept (verified sampling; 1: off)")
+    p.add_argument("--candidates", type=int, default=4, help="patterns drawn (one batch), the one whose geometry "
+                   "agrees best with the prompt kept (verified sampling, default 4: about 1.2x the time of one "
+                   "on CPU; 1: off)")
     p.add_argument("--device", default="auto", help="auto, cpu or cuda")
     p.add_argument("--threads", type=int, default=1, help="CPU threads (one decode step is small matrix-vector "
                    "work: one thread is as fast, and much faster on a busy machine; 0 = torch's default)")
