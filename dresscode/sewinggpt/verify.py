@@ -8,8 +8,9 @@ candidate's score is (category agrees, number of other stated attributes that ag
 score wins, the first drawn on a tie. Attributes the parser does not find in the prompt constrain
 nothing, so a prompt in words the vocabulary lacks falls back to the first valid candidate.
 
-Candidates are drawn as one batch (``SampleConfig.candidates`` rows per prompt), which on a GPU
-costs little more than one row; on 2 CPU cores a batch of 4 takes about twice a single pattern.
+Candidates are drawn as one batch (``SampleConfig.candidates`` rows per prompt): on 2 CPU threads the
+best of 4 took 1.03x the time of one pattern (``benchmarks.sample --verified 4``), since a decode step is
+small matrix-vector work that a batch of 4 barely lengthens.
 """
 
 from __future__ import annotations
