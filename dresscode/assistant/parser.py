@@ -3,7 +3,7 @@
 Greedy longest-phrase matching against the captioning vocabulary, insensitive to case, hyphens
 and extra spaces (the trainer's augmentation turns hyphens into spaces). What the common name
 implies (a sleeveless top has no sleeves, a hooded jacket a hood) is filled in. A phrase after a
-negation ("not flared", "without a hood") says the opposite where that has one value (no flare, no
+negation ("not flared", "no waistband") says the opposite where that has one value (no flare, no
 flag) and nothing otherwise ("not tight" does not say which fit, "not too flared" how much).
 """
 

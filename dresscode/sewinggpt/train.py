@@ -445,7 +445,7 @@ def data_max_panels(run: Run) -> int:
 
 
 def data_max_panel_extent(run: Run) -> list[float]:
-    """The widest and the tallest panel of the training garments (cm; the sampler rejects far larger ones).
+    """The widest and the tallest panel of the training garments (cm; the sampler redraws far larger ones).
     Computed once a run (numpy on the edge tokens: about 1 s per 10,000 garments)."""
     if "max_panel_extent_cm" not in run.state:
         from dresscode.tokens.codec import panel_extents
