@@ -35,18 +35,16 @@ PROMPTS = ["a t-shirt, short sleeves, hip length", "a knee-length skirt, a-line"
 
 
 def build(args, device: torch.device):
-    """(model, memory factory, config, stats): a trained model folder, or a random one with random caption
-    states (and unit edge statistics, so that panel redraws are in the timings either way)."""
+    """(model, memory factory, config, stats, panel size cap): a trained model folder, or a random one with
+    random caption states (and unit edge statistics, so that panel redraws are in the timings either way)."""
     dtype = torch.bfloat16 if device.type == "cuda" else torch.float32
     if args.model:
         from dresscode.sewinggpt.sample import PatternSampler
 
         sampler = PatternSampler.from_dir(args.model, device=str(device), dtype=str(dtype).split(".")[1])
         config = SampleConfig(max_panels=args.max_panels or 30)
-        stats = SimpleNamespace(edge_mean=sampler.stats.edge_mean, edge_std=sampler.stats.edge_std,
-                                max_extent=sampler.extent_cap)  # the panel size cap the sampler applies
         return (sampler.model, lambda b: sampler.memory([PROMPTS[i % len(PROMPTS)] for i in range(b)], config.guidance),
-                config, stats)
+                config, sampler.stats, sampler.extent_cap)
     torch.manual_seed(0)
     model = SewingGPT(preset(args.preset)).to(device=device, dtype=dtype).eval()
 
@@ -56,29 +54,30 @@ def build(args, device: torch.device):
         return model.prepare(states, torch.ones(b, 12, dtype=torch.bool, device=device)), False
 
     unit = SimpleNamespace(edge_mean=[0.0, 0.0, 0.5, 0.0], edge_std=[10.0, 10.0, 0.1, 0.1])
-    return model, memory, SampleConfig(max_panels=args.panels, guidance=1.0), unit
+    return model, memory, SampleConfig(max_panels=args.panels, guidance=1.0), unit, None
 
 
-def timed(model, memory, guided, batch, config, seed, device, stats=None) -> tuple[float, dict, torch.Tensor]:
+def timed(model, memory, guided, batch, config, seed, device, stats=None,
+          max_extent=None) -> tuple[float, dict, torch.Tensor]:
     sync = torch.cuda.synchronize if device.type == "cuda" else (lambda: None)
     generator = torch.Generator(device=device).manual_seed(seed)
     sync()
     t0 = time.perf_counter()
     _, lengths, counters = sample_tokens(model, memory, batch, config=config, generator=generator, guided=guided,
-                                         stats=stats, max_extent=getattr(stats, "max_extent", None))
+                                         stats=stats, max_extent=max_extent)
     sync()
     return time.perf_counter() - t0, counters, lengths
 
 
 def run_device(args, device: torch.device) -> list[dict]:
-    model, make_memory, base, stats = build(args, device)
+    model, make_memory, base, stats, cap = build(args, device)
     batches = [1, args.batch if device.type == "cpu" else args.cuda_batch]
     variants = [("kv-cache", base), ("kv-cache, no panel redraws", replace(base, panel_redraws=0)),
                 ("kv-cache, no fast-forward", replace(base, fast_forward=False)),
                 ("no cache (baseline)", replace(base, use_cache=False))]
     rows = []
     memory1, guided = make_memory(1)
-    timed(model, memory1, guided, 1, replace(base, max_panels=1), 0, device, stats)  # warm-up (allocator, kernels)
+    timed(model, memory1, guided, 1, replace(base, max_panels=1), 0, device, stats, cap)  # warm-up (allocator, kernels)
     for batch in batches:
         memory, guided = make_memory(batch)
         base_time = None
@@ -88,7 +87,7 @@ def run_device(args, device: torch.device) -> list[dict]:
                 continue
             seconds = []
             for r in range(args.repeats):
-                s, counters, lengths = timed(model, memory, guided, batch, config, r, device, stats)
+                s, counters, lengths = timed(model, memory, guided, batch, config, r, device, stats, cap)
                 seconds.append(s)
             s = min(seconds)
             results.append((label, s, counters, lengths))
@@ -133,7 +132,8 @@ def verified(args, device: torch.device) -> list[dict]:
     rows, alone = [], None
     for k in (1, args.verified):
         t0 = time.perf_counter()
-        items = [sampler.generate([p], seed=i, config=SampleConfig(candidates=k)).items[0] for i, p in enumerate(PROMPTS)]
+        config = SampleConfig(candidates=k)
+        items = [sampler.generate([p], seed=i, config=config).items[0] for i, p in enumerate(PROMPTS)]
         s = (time.perf_counter() - t0) / len(PROMPTS)
         alone = alone or s
         row = {"device": device_label(device, args.threads), "batch": 1, "variant": f"generate, {k} candidate(s)",

@@ -427,8 +427,7 @@ def save(run: Run, *, final: bool = False) -> dict:
         ckpt.save_model(run.out / "model", run.model, text_encoder=run.text_record, stats=run.stats,
                         dtype=run.config.export_dtype, card=model_card(run, summary),
                         extra={"training": {k: summary[k] for k in ("steps", "epochs", "train_loss", "val_loss")},
-                               "data": {"max_panels": data_max_panels(run),
-                                        "max_panel_extent_cm": data_max_panel_extent(run)}})
+                               "data": data_limits(run)})
         summary["model_bytes"] = (run.out / "model" / "model.safetensors").stat().st_size
         write_metrics(run.out, run.metrics)
         ckpt._write_json(run.out / "summary.json", summary)
@@ -437,24 +436,20 @@ def save(run: Run, *, final: bool = False) -> dict:
     return summary
 
 
-def data_max_panels(run: Run) -> int:
-    """Panels of the longest training garment (the sampler caps generation a little above it)."""
-    from dresscode.tokens.format import PANEL_TOKENS
-
-    return max((len(t) - 2) // PANEL_TOKENS for t in run.train_loader.dataset._load()[1])
-
-
-def data_max_panel_extent(run: Run) -> list[float]:
-    """The widest and the tallest panel of the training garments (cm; the sampler redraws far larger ones).
-    Computed once a run (numpy on the edge tokens: about 1 s per 10,000 garments)."""
-    if "max_panel_extent_cm" not in run.state:
+def data_limits(run: Run) -> dict:
+    """What the sampler caps from the training garments: the most panels of one (generation stops a little
+    above it) and the widest and tallest panel (cm; far larger ones are redrawn). One pass over the
+    training tokens a run (numpy on the edge tokens: about 1 s per 10,000 garments), kept in its state."""
+    if "data_limits" not in run.state:
         from dresscode.tokens.codec import panel_extents
+        from dresscode.tokens.format import PANEL_TOKENS
 
-        top = np.zeros(2)
+        panels, top = 0, np.zeros(2)
         for t in run.train_loader.dataset._load()[1]:
+            panels = max(panels, (len(t) - 2) // PANEL_TOKENS)
             top = np.maximum(top, panel_extents(t, run.stats).max(axis=0))
-        run.state["max_panel_extent_cm"] = [round(float(v), 2) for v in top]
-    return run.state["max_panel_extent_cm"]
+        run.state["data_limits"] = {"max_panels": panels, "max_panel_extent_cm": [round(float(v), 2) for v in top]}
+    return run.state["data_limits"]
 
 
 def make_summary(run: Run, *, final: bool) -> dict:

@@ -15,30 +15,23 @@ small matrix-vector work that a batch of 4 barely lengthens.
 
 from __future__ import annotations
 
-from enum import Enum
-
 CHECKED = ("category", "sleeve_length", "garment_length", "fit", "neckline_depth", "flare",
            "waistband", "hood", "open_front")
 
 
 def wanted_attributes(prompt: str) -> dict:
-    """The attributes ``prompt`` states (or its garment name implies), as plain values."""
+    """The attributes ``prompt`` states (or its garment name implies): the vocabulary's strings and flags."""
     from dresscode.assistant.parser import parse_caption
 
-    found = parse_caption(prompt)
-    return {k: (v.value if isinstance(v, Enum) else v) for k, v in found.items() if k in CHECKED}
+    return {k: v for k, v in parse_caption(prompt).items() if k in CHECKED}
 
 
 def read_values(pattern) -> dict:
     """The geometry reader's values of the checked attributes, as plain values."""
     from dresscode.garments.attributes import read_attributes
 
-    attrs = read_attributes(pattern)
-    out = {}
-    for k in CHECKED:
-        v = getattr(attrs, k)
-        out[k] = v.value if isinstance(v, Enum) else v
-    return out
+    values = read_attributes(pattern).as_dict()  # enums as their strings
+    return {k: values[k] for k in CHECKED}
 
 
 def score(pattern, wanted: dict) -> tuple[int, int]:
