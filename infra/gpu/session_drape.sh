@@ -6,7 +6,7 @@
 #   bash infra/gpu/session_drape.sh PER_CATEGORY WORKERS SECONDS
 set -uo pipefail
 PER=${1:-20}; WORKERS=${2:-4}; LIMIT=${3:-420}
-cp -r .carry/drape/. /root/stash/
+mkdir -p /root/site /root/stash /root/logs && cp -r .carry/drape/. /root/stash/
 cd /root/stash
 cat warp-tree.tar.xz.part* > warp-tree.tar.xz
 sha256sum -c --ignore-missing SHA256SUMS || exit 1
