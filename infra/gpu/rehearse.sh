@@ -11,6 +11,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 ROOT=$PWD; SHIM=$(mktemp -d); export OUT=${OUT:-/tmp/rehearse-out}
+# a detached trainer of an earlier rehearsal would go on writing into the fresh folders (and share the memory)
+pkill -f -- "--out /root/(run|texrun)( |$)" || true
 rm -rf /root/site /root/carry /root/logs /root/stash /root/bench /root/run /root/texrun /root/repo "$OUT"
 mkdir -p "$OUT"
 cat > "$SHIM/python3" <<SH
