@@ -10,8 +10,7 @@ cd "$(dirname "$0")/../.."
 mkdir -p out/gpu/sewinggpt out/gpu/texture out/gpu/bench
 if [ -f "$IN/sewinggpt.tar" ]; then
   tar -C out/gpu/sewinggpt -xf "$IN/sewinggpt.tar"
-  cp out/gpu/sewinggpt/model/config.json out/gpu/sewinggpt/model/stats.json out/gpu/sewinggpt/model/model.safetensors \
-    models/sewinggpt-small/
+  cp -r out/gpu/sewinggpt/model/. models/sewinggpt-small/   # what pack_models.sh packed, nothing chosen twice
   cp out/gpu/sewinggpt/loss.png docs/images/sewinggpt/loss-gpu.png
   echo "sewinggpt: $(du -h models/sewinggpt-small/model.safetensors | cut -f1)"
 fi
@@ -19,8 +18,7 @@ for t in texture_unet texture_rest; do
   [ -f "$IN/$t.tar" ] && tar -C out/gpu/texture -xf "$IN/$t.tar"
 done
 if [ -f out/gpu/texture/unet.safetensors ]; then
-  (cd out/gpu/texture && cp config.json ./*.safetensors model_card.md metrics.json samples.png train.json \
-    ../../../models/texture-small/)
+  cp -r out/gpu/texture/. models/texture-small/              # pack_models.sh left train_state out
   echo "texture: $(ls models/texture-small | tr '\n' ' ')"
 fi
 [ -f "$IN/bench.tar" ] && tar -C out/gpu/bench -xf "$IN/bench.tar"
