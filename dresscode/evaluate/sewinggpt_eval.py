@@ -236,6 +236,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--candidates", type=int, default=SampleConfig.candidates,
                     help="patterns drawn per sample, the one the prompt's parsed attributes agree with kept "
                          "(verified sampling; 1: the model alone)")
+    ap.add_argument("--rounds", type=int, default=SampleConfig.rounds,
+                    help="verified sampling: up to this many batches of candidates, another only for the "
+                         "samples whose best still disagrees with the prompt")
     ap.add_argument("--panel-redraws", type=int, default=SampleConfig.panel_redraws,
                     help="draws again of a finished panel validation would reject (0: off, for comparison)")
     args = ap.parse_args(argv)
@@ -248,7 +251,7 @@ def main(argv: list[str] | None = None) -> int:
 
     bar = tqdm(total=len(prompts) * args.samples, unit="pattern", desc="held-out")
     config = SampleConfig(guidance=args.guidance, temperature=args.temperature, panel_redraws=args.panel_redraws,
-                          candidates=args.candidates)
+                          candidates=args.candidates, rounds=args.rounds)
     summary, rows = evaluate(sampler, prompts, refs, samples=args.samples, seed=args.seed, batch=args.batch,
                              config=config, progress=lambda done, total: bar.update(done - bar.n))
     bar.close()

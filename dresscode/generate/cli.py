@@ -25,7 +25,8 @@ def _config(args: argparse.Namespace):
     devices = [d.strip() for d in args.devices.split(",") if d.strip()] if args.devices else ["auto"]
     return GenerateConfig(samples_per_prompt=args.count, seed=args.seed, temperature=args.temperature,
                           top_p=args.top_p, guidance=args.guidance, max_attempts=args.attempts,
-                          max_panels=args.max_panels, candidates=args.candidates, batch_size=args.batch_size,
+                          max_panels=args.max_panels, candidates=args.candidates, rounds=args.rounds,
+                          batch_size=args.batch_size,
                           shard_size=args.shard_size or 16 * args.batch_size,
                           devices=tuple(devices * args.workers), threads=args.threads)
 
@@ -113,6 +114,8 @@ def add_generate_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--max-panels", type=int, default=30, help="at most this many panels (the format's limit: 30)")
     p.add_argument("--candidates", type=int, default=1, help="patterns drawn per sample, the one whose geometry "
                    "agrees best with the prompt kept (verified sampling; default 1: off)")
+    p.add_argument("--rounds", type=int, default=1, help="verified sampling: up to this many batches of "
+                   "candidates, another only while the best still disagrees with the prompt (default 1)")
     p.add_argument("--batch-size", type=int, default=16, help="samples decoded together (default 16)")
     p.add_argument("--shard-size", type=int, help="samples per chunk / resume point (default 16 x batch size)")
     p.add_argument("--threads", type=int, default=1, help="CPU threads per worker")

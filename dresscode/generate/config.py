@@ -25,6 +25,7 @@ class GenerateConfig:
     max_attempts: int = 4              # SampleConfig: draws before a sample is recorded as invalid
     max_panels: int = MAX_PANELS       # SampleConfig: END is forced after this many panels
     candidates: int = 1                # SampleConfig: patterns drawn per sample, the best verified kept
+    rounds: int = 1                    # SampleConfig: batches of candidates while the best still disagrees
     batch_size: int = 16               # samples decoded together (one model call per position for all)
     shard_size: int = 256              # samples per chunk: a task, a record file, a resume point
     devices: tuple[str, ...] = ("auto",)  # one worker process per entry ("cuda:0", "cpu", ...); one = in-process
@@ -32,8 +33,8 @@ class GenerateConfig:
     contact_sheet_count: int = 24      # patterns drawn on OUT/contact_sheet.png
 
     def __post_init__(self):
-        for name in ("samples_per_prompt", "max_attempts", "max_panels", "candidates", "batch_size", "shard_size",
-                     "threads"):
+        for name in ("samples_per_prompt", "max_attempts", "max_panels", "candidates", "rounds", "batch_size",
+                     "shard_size", "threads"):
             if getattr(self, name) < 1:
                 raise ValueError(f"GenerateConfig.{name} must be >= 1, got {getattr(self, name)}")
         if self.seed < 0:
@@ -50,7 +51,8 @@ class GenerateConfig:
         from dresscode.sewinggpt.sample import SampleConfig
 
         return SampleConfig(temperature=self.temperature, top_p=self.top_p, guidance=self.guidance,
-                            max_attempts=self.max_attempts, max_panels=self.max_panels, candidates=self.candidates)
+                            max_attempts=self.max_attempts, max_panels=self.max_panels, candidates=self.candidates,
+                            rounds=self.rounds)
 
     def result_fields(self) -> dict:
         """The fields that change what is generated (chunk keys hash these, and only these)."""
@@ -58,4 +60,6 @@ class GenerateConfig:
                "max_attempts": self.max_attempts, "max_panels": self.max_panels, "batch_size": self.batch_size}
         if self.candidates != 1:  # only then: the chunks of runs made before verified sampling keep their keys
             out["candidates"] = self.candidates
+        if self.rounds != 1:
+            out["rounds"] = self.rounds
         return out

@@ -45,7 +45,8 @@ def _sample_config(args: argparse.Namespace):
     from dresscode.sewinggpt.sample import SampleConfig
 
     return SampleConfig(temperature=args.temperature, top_p=args.top_p, guidance=args.guidance,
-                        max_attempts=args.attempts, max_panels=args.max_panels, candidates=args.candidates)
+                        max_attempts=args.attempts, max_panels=args.max_panels, candidates=args.candidates,
+                        rounds=args.rounds)
 
 
 def _write(generation, out: Path, what: str) -> int:
@@ -127,6 +128,8 @@ def _sampling_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--candidates", type=int, default=4, help="patterns drawn (one batch), the one whose geometry "
                    "agrees best with the prompt kept (verified sampling, default 4: about the time of one "
                    "on CPU; 1: off)")
+    p.add_argument("--rounds", type=int, default=1, help="verified sampling: up to this many batches of "
+                   "candidates, another only while the best still disagrees with the prompt (default 1)")
     p.add_argument("--device", default="auto", help="auto, cpu or cuda")
     p.add_argument("--threads", type=int, default=1, help="CPU threads (one decode step is small matrix-vector "
                    "work: one thread is as fast, and much faster on a busy machine; 0 = torch's default)")

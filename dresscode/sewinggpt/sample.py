@@ -70,10 +70,13 @@ class SampleConfig:
     panel_redraws: int = 3        # draws again of a finished panel whose outline validation would reject
     candidates: int = 1           # patterns drawn per prompt; > 1 keeps the one the prompt's attributes
                                   # best agree with (dresscode.sewinggpt.verify: geometry reader vs parser)
+    rounds: int = 1               # verified sampling: draw `candidates` more, up to this many times, for the
+                                  # prompts whose best candidate still disagrees with a stated attribute
 
     def __post_init__(self):
-        if self.candidates < 1:
-            raise ValueError(f"SampleConfig.candidates must be >= 1, got {self.candidates}")
+        for name in ("candidates", "rounds"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"SampleConfig.{name} must be >= 1, got {getattr(self, name)}")
 
 
 # --- the grammar ---------------------------------------------------------------------------------
@@ -408,31 +411,51 @@ class PatternSampler:
                           seconds=time.perf_counter() - started, counters=counters)
 
     def _generate_verified(self, prompts: list[str], *, seed: int, config: SampleConfig, prefix) -> Generation:
+        """k candidates a prompt, the best verified kept; with ``config.rounds`` r > 1, the prompts whose best
+        still disagrees with a stated attribute get another k, up to r rounds (adaptive: agreeing ones stop)."""
         from dresscode.sewinggpt import verify
 
         k, started = config.candidates, time.perf_counter()
-        # one draw per candidate: a prompt none of whose k candidates is valid is drawn again as a whole below
+        wanted = [verify.wanted_attributes(p) for p in prompts]
+        # one draw per candidate: a prompt none of whose candidates is valid is drawn again as a whole below
         one = replace(config, candidates=1, max_attempts=1)
-        drawn = self.generate([p for p in prompts for _ in range(k)], seed=seed, config=one, prefix=prefix)
-        items, counters = [], dict(drawn.counters)
-        regenerated = failed = 0
+        best: list[Generated | None] = [None] * len(prompts)
+        drawn_for = [0] * len(prompts)
+        pending, counters = list(range(len(prompts))), {}
+        for round_ in range(config.rounds):
+            if not pending:
+                break
+            drawn = self.generate([prompts[i] for i in pending for _ in range(k)], seed=seed + 104_729 * round_,
+                                  config=one, prefix=prefix)
+            for c, v in drawn.counters.items():
+                counters[c] = counters.get(c, 0) + v
+            still = []
+            for j, i in enumerate(pending):
+                group = drawn.items[j * k:(j + 1) * k]
+                pick, agreement = verify.pick(group, wanted[i])
+                drawn_for[i] += k
+                if best[i] is None or (agreement is not None and (best[i].agreement is None
+                                                                  or agreement > best[i].agreement)):
+                    best[i] = replace(group[pick], agreement=agreement)
+                if not verify.agrees(best[i].agreement, wanted[i]):
+                    still.append(i)
+            pending = still
+        items, regenerated, failed = [], 0, 0
         for i, prompt in enumerate(prompts):
-            group = drawn.items[i * k:(i + 1) * k]
-            best, agreement = verify.pick(group, verify.wanted_attributes(prompt))
-            item = replace(group[best], agreement=agreement, candidates=k)
-            if not item.valid and config.max_attempts > 1:  # none of the k: draw single patterns as usual
+            item = replace(best[i], candidates=drawn_for[i])
+            if not item.valid and config.max_attempts > 1:  # none of the candidates: draw single patterns as usual
                 again = self.generate([prompt], seed=seed + 7_919 * (i + 1),
                                       config=replace(config, candidates=1, max_attempts=config.max_attempts - 1),
                                       prefix=prefix)
                 got = again.items[0]
-                item = replace(got, attempts=got.attempts + 1, candidates=k)
+                item = replace(got, attempts=got.attempts + 1, candidates=drawn_for[i])
                 regenerated, failed = regenerated + 1 + again.regenerated, failed + again.failed
                 for c, v in again.counters.items():
                     counters[c] = counters.get(c, 0) + v
             elif not item.valid:
                 failed += 1
             items.append(item)
-        counters["candidates"] = counters.get("candidates", 0) + k * len(prompts)
+        counters["candidates"] = counters.get("candidates", 0) + sum(drawn_for)
         return Generation(items, regenerated=regenerated, failed=failed, seconds=time.perf_counter() - started,
                           counters=counters)
 

@@ -10,7 +10,9 @@ nothing, so a prompt in words the vocabulary lacks falls back to the first valid
 
 Candidates are drawn as one batch (``SampleConfig.candidates`` rows per prompt): on 2 CPU threads the
 best of 4 took 1.03x the time of one pattern (``benchmarks.sample --verified 4``), since a decode step is
-small matrix-vector work that a batch of 4 barely lengthens.
+small matrix-vector work that a batch of 4 barely lengthens. With ``SampleConfig.rounds`` r > 1 the
+prompts whose best candidate still disagrees get another batch of k, up to r rounds, so that the extra
+cost falls only on the prompts that need it.
 """
 
 from __future__ import annotations
@@ -40,6 +42,13 @@ def score(pattern, wanted: dict) -> tuple[int, int]:
     category = int(wanted.get("category", got["category"]) == got["category"])
     others = sum(got.get(k) == v for k, v in wanted.items() if k != "category")
     return category, others
+
+
+def agrees(agreement: tuple[int, int] | None, wanted: dict) -> bool:
+    """Whether a candidate's score says it has the category and every other attribute the prompt states."""
+    if agreement is None:
+        return False
+    return agreement == (1, sum(1 for k in wanted if k != "category"))
 
 
 def pick(candidates: list, wanted: dict) -> tuple[int, tuple[int, int] | None]:

@@ -304,6 +304,37 @@ def test_verified_sampling_keeps_the_candidate_whose_geometry_agrees(trained):
         assert np.array_equal(item.tokens, first_best.tokens)
 
 
+def test_verified_rounds_draw_more_only_for_prompts_that_still_disagree(trained):
+    from dresscode.sewinggpt import verify
+
+    sampler = PatternSampler.from_dir(trained / "model", device="cpu")
+    prompts = ["pants", "sleeveless top, cropped", "a skirt"]
+    once = sampler.generate(prompts, seed=3, config=SampleConfig(max_panels=4, candidates=2, max_attempts=1))
+    more = sampler.generate(prompts, seed=3, config=SampleConfig(max_panels=4, candidates=2, max_attempts=1,
+                                                                 rounds=3))
+    assert more.counters["candidates"] == sum(i.candidates for i in more.items)
+    for first, item, prompt in zip(once.items, more.items, prompts):
+        wanted = verify.wanted_attributes(prompt)
+        if verify.agrees(first.agreement, wanted):  # the first round settled it: nothing more drawn
+            assert item.candidates == 2 and np.array_equal(item.tokens, first.tokens)
+            continue
+        # the first round is the same draw; later rounds only replace it by a better-agreeing candidate
+        assert item.candidates in (4, 6)
+        assert item.candidates == 6 or verify.agrees(item.agreement, wanted)
+        if first.agreement is not None:
+            assert item.agreement >= first.agreement
+    with pytest.raises(ValueError, match="rounds"):
+        SampleConfig(rounds=0)
+
+
+def test_verify_agrees_only_when_every_stated_attribute_does():
+    from dresscode.sewinggpt import verify
+
+    want = {"category": "pants", "garment_length": "ankle", "fit": "loose"}
+    assert verify.agrees((1, 2), want) and not verify.agrees((1, 1), want) and not verify.agrees((0, 2), want)
+    assert not verify.agrees(None, want) and verify.agrees((1, 0), {})
+
+
 def test_verify_picks_by_category_first_then_attributes():
     from dresscode.sewinggpt import verify
 
