@@ -124,21 +124,25 @@ def validity(args, device: torch.device) -> dict:
 
 
 def verified(args, device: torch.device) -> list[dict]:
-    """Seconds a pattern of PatternSampler.generate, one prompt at a time: alone, then best of ``--verified``."""
+    """Seconds a pattern of PatternSampler.generate, one prompt at a time: alone, then best of ``--verified``
+    (and with ``--rounds`` r > 1: up to r batches of them)."""
     from dresscode.sewinggpt.sample import PatternSampler
 
     sampler = PatternSampler.from_dir(args.model, device=str(device))
     sampler.generate(PROMPTS[:1], seed=99, config=SampleConfig(max_panels=1))  # warm-up
     rows, alone = [], None
-    for k in (1, args.verified):
+    cases = [(1, 1), (args.verified, 1)] + ([(args.verified, args.rounds)] if args.rounds > 1 else [])
+    for k, r in cases:
         t0 = time.perf_counter()
-        config = SampleConfig(candidates=k)
+        config = SampleConfig(candidates=k, rounds=r)
         items = [sampler.generate([p], seed=i, config=config).items[0] for i, p in enumerate(PROMPTS)]
         s = (time.perf_counter() - t0) / len(PROMPTS)
         alone = alone or s
-        row = {"device": device_label(device, args.threads), "batch": 1, "variant": f"generate, {k} candidate(s)",
+        variant = f"generate, {k} candidate(s)" + (f", up to {r} rounds" if r > 1 else "")
+        row = {"device": device_label(device, args.threads), "batch": 1, "variant": variant,
                "s_per_pattern": round(s, 4), "vs_one_candidate": round(s / alone, 2),
-               "valid": sum(i.valid for i in items), "agreement": [i.agreement for i in items]}
+               "valid": sum(i.valid for i in items), "drawn": [i.candidates for i in items],
+               "agreement": [i.agreement for i in items]}
         rows.append(row)
         print(json.dumps(row), flush=True)
     return rows
@@ -161,6 +165,8 @@ def main(argv=None) -> int:
     p.add_argument("--devices", nargs="*", default=["cpu"] + (["cuda"] if torch.cuda.is_available() else []))
     p.add_argument("--validity", type=int, default=0, help="with --model: draw this many patterns, count the valid")
     p.add_argument("--verified", type=int, default=0, help="with --model: time generation with this many candidates")
+    p.add_argument("--rounds", type=int, default=1, help="with --verified: also time up to this many rounds of "
+                   "candidates (another only while the best disagrees with the prompt)")
     p.add_argument("--json", type=Path)
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
