@@ -41,7 +41,9 @@ def test_prompts_give_valid_patterns_of_the_asked_category(sampler):
 
 
 def test_panels_over_the_size_cap_are_drawn_again_while_sampling(sampler):
-    """With a cap at the median panel size, finished panels over it are redrawn in place: fewer remain."""
+    """With a cap at the 90th percentile of the panel sizes drawn without one, finished panels over it are
+    redrawn in place: fewer remain. (A cap at the median flags most panels of a model that is sure of its
+    sizes, the 7M one shipped since 2026-12-19: its redraws then find no smaller panel for that place.)"""
     from dataclasses import replace
 
     from dresscode.sewinggpt.sample import SampleConfig
@@ -51,7 +53,8 @@ def test_panels_over_the_size_cap_are_drawn_again_while_sampling(sampler):
     cap, sampler.extent_cap = sampler.extent_cap, None
     try:
         plain, _ = sampler.sample_tokens(prompts, seed=1, config=config)
-        sampler.extent_cap = np.median(np.concatenate([panel_extents(q, sampler.stats) for q in plain]), axis=0)
+        sampler.extent_cap = np.quantile(np.concatenate([panel_extents(q, sampler.stats) for q in plain]), 0.9,
+                                         axis=0)
         capped, counters = sampler.sample_tokens(prompts, seed=1, config=replace(config, panel_redraws=3))
         over = [int(sum((panel_extents(q, sampler.stats) > sampler.extent_cap).any(axis=1).sum() for q in qs))
                 for qs in (plain, capped)]
