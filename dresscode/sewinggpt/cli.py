@@ -126,8 +126,7 @@ def _sampling_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--attempts", type=int, default=4, help="draws before giving up on a valid pattern")
     p.add_argument("--max-panels", type=int, default=30, help="at most this many panels (the format's limit: 30)")
     p.add_argument("--candidates", type=int, default=4, help="patterns drawn (one batch), the one whose geometry "
-                   "agrees best with the prompt kept (verified sampling, default 4: about the time of one "
-                   "on CPU; 1: off)")
+                   "agrees best with the prompt kept (verified sampling, default 4; 1: off)")
     p.add_argument("--rounds", type=int, default=1, help="verified sampling: up to this many batches of "
                    "candidates, another only while the best still disagrees with the prompt (default 1)")
     p.add_argument("--device", default="auto", help="auto, cpu or cuda")

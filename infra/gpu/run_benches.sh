@@ -9,6 +9,9 @@
 save() { cp /root/logs/*.log /root/bench/ 2>/dev/null; tar -C /root/bench -cf "$OUT/bench.tar" .; }
 want() { [[ " ${BENCHES:-sample eval eval_b verified texture train drape} " == *" $1 "* ]]; }
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee /root/bench/card.txt
+# what else holds the card and the host when the timings start (a sampling row of 2026-12-19 ran 9x slow)
+{ nvidia-smi --query-compute-apps=pid,process_name,used_memory --format=csv; ps -eo pid,etime,pcpu,args --sort=-pcpu \
+  | head -12; } > /root/bench/busy.txt 2>&1
 want sample && { timeout "$LIMIT" python3 -m benchmarks.sample --model /root/run/model --devices cuda --cuda-batch 256 \
   --repeats 1 --json /root/bench/sample.json 2>&1 | tail -12; save; }
 want eval && { timeout "$LIMIT" python3 -m dresscode.evaluate.sewinggpt_eval /root/run/model --tokens /root/carry/tokens \
