@@ -3,6 +3,13 @@
 #   bash infra/gpu/train_texture.sh MINUTES      (TEXTURE_FLAGS: more trainer arguments, e.g. a smaller --pool-size)
 set -uo pipefail
 export PYTHONPATH=/root/site:/root/repo PYTHONUNBUFFERED=1
+# TEXTURE_FROM=models/texture-small continues the shipped weights (a warm start: its train_state, optimizer and
+# EMA, is not shipped) through TEXTURE_STAGES (default decoders,unet) instead of training from scratch
+WARM=()
+if [ -n "${TEXTURE_FROM:-}" ]; then
+  rm -rf /root/texrun && mkdir -p /root/texrun && cp -r "$TEXTURE_FROM"/. /root/texrun/
+  WARM=(--resume --stages "${TEXTURE_STAGES:-decoders,unet}")
+fi
 python3 -m dresscode.texture.train --preset small --out /root/texrun --minutes "${1:-6}" --device cuda \
-  --workers 8 --text-cache /root/carry/texcache/captions.safetensors ${TEXTURE_FLAGS:-}
+  --workers 8 --text-cache /root/carry/texcache/captions.safetensors "${WARM[@]}" ${TEXTURE_FLAGS:-}
 echo "exit $?" > /root/logs/texture.done

@@ -9,4 +9,5 @@ cp -r $C/tokens /root/carry/
 cp $C/minilm16/* /root/carry/minilm16/ && gunzip -f /root/carry/minilm16/model.safetensors.gz
 gunzip -c $C/texcache/captions.safetensors.gz > /root/carry/texcache/captions.safetensors
 rm -rf /root/repo && mkdir /root/repo && cp -r dresscode benchmarks infra /root/repo/
+[ ! -d models ] || cp -r models /root/repo/
 cd /root/repo
