@@ -66,3 +66,18 @@ def test_edit_keeps_unmasked_pixels(tmp_path, model_dir):
     assert np.abs(after["diffuse"][~keep].astype(int) - before["diffuse"][~keep]).mean() > 1
     with pytest.raises(TextureError, match="--mask"):
         run(["texture", "edit", str(tmp_path / "a"), "x", "--out", str(tmp_path / "c"), "--model", str(model_dir)])
+
+
+def test_the_shipped_model_is_the_default_and_follows_the_colour(tmp_path):
+    import json
+
+    from dresscode.texture.cli import SHIPPED_MODEL
+
+    if not (SHIPPED_MODEL / "unet.safetensors").is_file():
+        pytest.skip("no shipped texture weights in this checkout")
+    assert run(["texture", "red gingham cotton", "--out", str(tmp_path / "m"), "--size", "64", "--steps", "8"]) == 0
+    facts = json.loads((tmp_path / "m" / "material.json").read_text())
+    assert facts["model"] == str(SHIPPED_MODEL)
+    diffuse = _maps(tmp_path / "m")["diffuse"].reshape(-1, 3).astype(float).mean(axis=0)
+    assert diffuse[0] > 1.5 * diffuse[1] and diffuse[0] > 1.5 * diffuse[2], diffuse  # red, as asked
+    assert facts["seam_ratio"]["all"] <= 1.1, facts["seam_ratio"]  # circular convolutions: it tiles
