@@ -491,7 +491,8 @@ def test_cli_pattern_and_complete_write_json_and_svg(trained, tmp_path, capsys):
     assert load_pattern(tmp_path / "p" / "pattern.json").panels
     assert (tmp_path / "p" / "pattern.svg").read_text().startswith("<")
     facts = json.loads((tmp_path / "p" / "generation.json").read_text())
-    assert facts["candidates"] == 4 and (facts["agreement"] is None) == (not facts["valid"])  # verified by default
+    # verified by default: 4 candidates a round, a second round of 4 only while the best disagrees
+    assert facts["candidates"] in (4, 8) and (facts["agreement"] is None) == (not facts["valid"])
     (_, pants), = garment_patterns(1, ("pants",))
     front = pants.with_(panels={k: v for k, v in list(pants.panels.items())[:2]}, stitches=(), panel_order=())
     save_pattern(front, tmp_path / "front.json")
