@@ -432,11 +432,11 @@ class PatternSampler:
             still = []
             for j, i in enumerate(pending):
                 group = drawn.items[j * k:(j + 1) * k]
-                pick, agreement = verify.pick(group, wanted[i])
+                chosen, agreement = verify.pick(group, wanted[i])
                 drawn_for[i] += k
                 if best[i] is None or (agreement is not None and (best[i].agreement is None
                                                                   or agreement > best[i].agreement)):
-                    best[i] = replace(group[pick], agreement=agreement)
+                    best[i] = replace(group[chosen], agreement=agreement)
                 if not verify.agrees(best[i].agreement, wanted[i]):
                     still.append(i)
             pending = still

@@ -9,10 +9,10 @@ score wins, the first drawn on a tie. Attributes the parser does not find in the
 nothing, so a prompt in words the vocabulary lacks falls back to the first valid candidate.
 
 Candidates are drawn as one batch (``SampleConfig.candidates`` rows per prompt): on 2 CPU threads the
-best of 4 took 1.03x the time of one pattern (``benchmarks.sample --verified 4``), since a decode step is
-small matrix-vector work that a batch of 4 barely lengthens. With ``SampleConfig.rounds`` r > 1 the
-prompts whose best candidate still disagrees get another batch of k, up to r rounds, so that the extra
-cost falls only on the prompts that need it.
+best of 4 took 1.64x the time of one pattern with the 7M-parameter model (1.03x with the 1.4M one before it;
+``benchmarks.sample --verified 4``). With ``SampleConfig.rounds`` r > 1 the prompts whose best candidate
+still disagrees get another batch of k, up to r rounds, so that the extra cost falls only on the prompts
+that need it.
 """
 
 from __future__ import annotations
