@@ -110,7 +110,7 @@ def evaluate(sampler, prompts: list[dict], references: list[Reference], *, sampl
             row = {"prompt_index": i, "sample": s, "prompt": prompts[i]["prompt"], "style": prompts[i]["style"],
                    "first_try_valid": item.valid and item.attempts == 1, "valid": item.valid,
                    "attempts": item.attempts, "problem": item.problems[0] if item.problems else None,
-                   "pattern": item.pattern if item.valid else None}
+                   "candidates": item.candidates, "pattern": item.pattern if item.valid else None}
             if item.valid:
                 attrs = read_attributes(item.pattern)
                 row["read"] = {k: _value(attrs, k) for k in ("category",) + ATTRIBUTES}
@@ -184,6 +184,8 @@ def summarize(rows: list[dict], prompts: list[dict]) -> dict:
     return {"prompts": len(prompts), "samples": len(rows),
             "first_try_validity": float(np.mean([r["first_try_valid"] for r in rows])),
             "validity_after_retries": float(np.mean([r["valid"] for r in rows])),
+            # verified sampling: patterns drawn per sample (k a round; more rounds only where the best disagrees)
+            "candidates_per_sample": float(np.mean([r.get("candidates", 1) for r in rows])),
             "category_accuracy": attrs.get("category", {}).get("accuracy"),
             "attribute_accuracy_pooled": float(np.mean(non_cat)) if non_cat else None,
             "attribute_accuracy_min": min((v["accuracy"] for k, v in attrs.items() if k != "category"), default=None),

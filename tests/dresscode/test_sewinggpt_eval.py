@@ -106,12 +106,14 @@ def test_invalid_first_draws_count_against_validity(library_by_category):
             gen = super().generate(prompts, seed=seed, config=config)
             gen.items[0] = replace(gen.items[0], attempts=2)  # valid only on its second draw
             gen.items[1] = Generated(prompts[1], gen.items[1].tokens, None, ["decode: broken"], 4)
+            gen.items[2] = replace(gen.items[2], candidates=8)  # verified: a second round of 4 was drawn
             return gen
 
     summary, rows = ev.evaluate(Flaky(lambda p: library["skirt"]), prompts, [], samples=1, batch=6)
     assert summary["first_try_validity"] == pytest.approx(4 / 6)
     assert summary["validity_after_retries"] == pytest.approx(5 / 6)
     assert rows[1]["problem"] == "decode: broken"
+    assert summary["candidates_per_sample"] == pytest.approx((8 + 5) / 6) and rows[2]["candidates"] == 8
 
 
 def test_report_files(library_by_category, tmp_path):
