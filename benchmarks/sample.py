@@ -34,6 +34,9 @@ PROMPTS = ["a t-shirt, short sleeves, hip length", "a knee-length skirt, a-line"
            "a sleeveless dress, midi length, v-neck"]
 
 
+VARIANT_KEYS = ("cache", "no-redraws", "no-fast-forward", "no-cache")  # --variants names, in the order timed
+
+
 def build(args, device: torch.device):
     """(model, memory factory, config, stats, panel size cap): a trained model folder, or a random one with
     random caption states (and unit edge statistics, so that panel redraws are in the timings either way)."""
@@ -75,6 +78,12 @@ def run_device(args, device: torch.device) -> list[dict]:
     variants = [("kv-cache", base), ("kv-cache, no panel redraws", replace(base, panel_redraws=0)),
                 ("kv-cache, no fast-forward", replace(base, fast_forward=False)),
                 ("no cache (baseline)", replace(base, use_cache=False))]
+    if args.variants:  # a subset, e.g. the cached sampler alone when time is short (no ratio without the baseline)
+        keep = {v.strip() for v in args.variants.split(",")}
+        unknown = keep - set(VARIANT_KEYS)
+        if unknown:
+            raise SystemExit(f"--variants: unknown {sorted(unknown)}; known: {list(VARIANT_KEYS)}")
+        variants = [(label, config) for (label, config), key in zip(variants, VARIANT_KEYS) if key in keep]
     rows = []
     memory1, guided = make_memory(1)
     timed(model, memory1, guided, 1, replace(base, max_panels=1), 0, device, stats, cap)  # warm-up (allocator, kernels)
@@ -167,6 +176,8 @@ def main(argv=None) -> int:
     p.add_argument("--verified", type=int, default=0, help="with --model: time generation with this many candidates")
     p.add_argument("--rounds", type=int, default=1, help="with --verified: also time up to this many rounds of "
                    "candidates (another only while the best disagrees with the prompt)")
+    p.add_argument("--variants", default="", help="comma-separated subset of the sampler variants timed, of "
+                   f"{','.join(VARIANT_KEYS)} (default all)")
     p.add_argument("--json", type=Path)
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
