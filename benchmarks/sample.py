@@ -34,7 +34,10 @@ PROMPTS = ["a t-shirt, short sleeves, hip length", "a knee-length skirt, a-line"
            "a sleeveless dress, midi length, v-neck"]
 
 
-VARIANT_KEYS = ("cache", "no-redraws", "no-fast-forward", "no-cache")  # --variants names, in the order timed
+# --variants name -> (row label, SampleConfig change), in the order timed; "no-cache" is the baseline of the ratios
+VARIANTS = {"cache": ("kv-cache", {}), "no-redraws": ("kv-cache, no panel redraws", {"panel_redraws": 0}),
+            "no-fast-forward": ("kv-cache, no fast-forward", {"fast_forward": False}),
+            "no-cache": ("no cache (baseline)", {"use_cache": False})}
 
 
 def build(args, device: torch.device):
@@ -75,15 +78,7 @@ def timed(model, memory, guided, batch, config, seed, device, stats=None,
 def run_device(args, device: torch.device) -> list[dict]:
     model, make_memory, base, stats, cap = build(args, device)
     batches = [1, args.batch if device.type == "cpu" else args.cuda_batch]
-    variants = [("kv-cache", base), ("kv-cache, no panel redraws", replace(base, panel_redraws=0)),
-                ("kv-cache, no fast-forward", replace(base, fast_forward=False)),
-                ("no cache (baseline)", replace(base, use_cache=False))]
-    if args.variants:  # a subset, e.g. the cached sampler alone when time is short (no ratio without the baseline)
-        keep = {v.strip() for v in args.variants.split(",")}
-        unknown = keep - set(VARIANT_KEYS)
-        if unknown:
-            raise SystemExit(f"--variants: unknown {sorted(unknown)}; known: {list(VARIANT_KEYS)}")
-        variants = [(label, config) for (label, config), key in zip(variants, VARIANT_KEYS) if key in keep]
+    variants = [(label, replace(base, **change)) for key, (label, change) in VARIANTS.items() if key in args.variants]
     rows = []
     memory1, guided = make_memory(1)
     timed(model, memory1, guided, 1, replace(base, max_panels=1), 0, device, stats, cap)  # warm-up (allocator, kernels)
@@ -176,10 +171,13 @@ def main(argv=None) -> int:
     p.add_argument("--verified", type=int, default=0, help="with --model: time generation with this many candidates")
     p.add_argument("--rounds", type=int, default=1, help="with --verified: also time up to this many rounds of "
                    "candidates (another only while the best disagrees with the prompt)")
-    p.add_argument("--variants", default="", help="comma-separated subset of the sampler variants timed, of "
-                   f"{','.join(VARIANT_KEYS)} (default all)")
+    p.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated subset of the sampler variants "
+                   f"timed, of {','.join(VARIANTS)} (default all; without no-cache the rows have no ratio)")
     p.add_argument("--json", type=Path)
     args = p.parse_args(argv)
+    args.variants = {v.strip() for v in args.variants.split(",") if v.strip()}
+    if args.variants - set(VARIANTS):
+        p.error(f"--variants: unknown {sorted(args.variants - set(VARIANTS))}; known: {list(VARIANTS)}")
     torch.set_num_threads(args.threads)
     rows = []
     for name in args.devices:

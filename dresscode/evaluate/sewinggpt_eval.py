@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dresscode.sewinggpt.verify import ROUNDS_HELP
+
 PROMPTS_FILE = Path(__file__).with_name("heldout_prompts.json")
 ATTRIBUTES = ("sleeve_length", "garment_length", "fit", "neckline_depth", "flare")
 
@@ -185,7 +187,7 @@ def summarize(rows: list[dict], prompts: list[dict]) -> dict:
             "first_try_validity": float(np.mean([r["first_try_valid"] for r in rows])),
             "validity_after_retries": float(np.mean([r["valid"] for r in rows])),
             # verified sampling: patterns drawn per sample (k a round; more rounds only where the best disagrees)
-            "candidates_per_sample": float(np.mean([r.get("candidates", 1) for r in rows])),
+            "candidates_per_sample": float(np.mean([r["candidates"] for r in rows])),
             "category_accuracy": attrs.get("category", {}).get("accuracy"),
             "attribute_accuracy_pooled": float(np.mean(non_cat)) if non_cat else None,
             "attribute_accuracy_min": min((v["accuracy"] for k, v in attrs.items() if k != "category"), default=None),
@@ -238,9 +240,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--candidates", type=int, default=SampleConfig.candidates,
                     help="patterns drawn per sample, the one the prompt's parsed attributes agree with kept "
                          "(verified sampling; 1: the model alone)")
-    ap.add_argument("--rounds", type=int, default=SampleConfig.rounds,
-                    help="verified sampling: up to this many batches of candidates, another only for the "
-                         "samples whose best still disagrees with the prompt")
+    ap.add_argument("--rounds", type=int, default=SampleConfig.rounds, help=ROUNDS_HELP)
     ap.add_argument("--panel-redraws", type=int, default=SampleConfig.panel_redraws,
                     help="draws again of a finished panel validation would reject (0: off, for comparison)")
     args = ap.parse_args(argv)

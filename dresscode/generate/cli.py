@@ -15,6 +15,7 @@ import argparse
 from pathlib import Path
 
 from dresscode.errors import DressCodeError
+from dresscode.sewinggpt.verify import ROUNDS_HELP
 
 __all__ = ["add_generate_parser", "cmd_generate"]
 
@@ -114,8 +115,7 @@ def add_generate_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--max-panels", type=int, default=30, help="at most this many panels (the format's limit: 30)")
     p.add_argument("--candidates", type=int, default=1, help="patterns drawn per sample, the one whose geometry "
                    "agrees best with the prompt kept (verified sampling; default 1: off)")
-    p.add_argument("--rounds", type=int, default=1, help="verified sampling: up to this many batches of "
-                   "candidates, another only while the best still disagrees with the prompt (default 1)")
+    p.add_argument("--rounds", type=int, default=1, help=f"{ROUNDS_HELP} (default 1)")
     p.add_argument("--batch-size", type=int, default=16, help="samples decoded together (default 16)")
     p.add_argument("--shard-size", type=int, help="samples per chunk / resume point (default 16 x batch size)")
     p.add_argument("--threads", type=int, default=1, help="CPU threads per worker")

@@ -16,6 +16,7 @@ import os
 from pathlib import Path
 
 from dresscode.errors import DressCodeError
+from dresscode.sewinggpt.verify import ROUNDS_HELP
 
 MODEL_ENV = "DRESSCODE_SEWINGGPT_MODEL"
 
@@ -127,8 +128,7 @@ def _sampling_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-panels", type=int, default=30, help="at most this many panels (the format's limit: 30)")
     p.add_argument("--candidates", type=int, default=4, help="patterns drawn (one batch), the one whose geometry "
                    "agrees best with the prompt kept (verified sampling, default 4; 1: off)")
-    p.add_argument("--rounds", type=int, default=2, help="verified sampling: up to this many batches of "
-                   "candidates, another only while the best still disagrees with the prompt (default 2)")
+    p.add_argument("--rounds", type=int, default=2, help=f"{ROUNDS_HELP} (default 2)")
     p.add_argument("--device", default="auto", help="auto, cpu or cuda")
     p.add_argument("--threads", type=int, default=1, help="CPU threads (one decode step is small matrix-vector "
                    "work: one thread is as fast, and much faster on a busy machine; 0 = torch's default)")

@@ -17,6 +17,10 @@ that need it.
 
 from __future__ import annotations
 
+# the --rounds help of every command that samples (here, not in sample.py: parsers are built without torch)
+ROUNDS_HELP = ("verified sampling: up to this many batches of candidates, another only while the best still "
+               "disagrees with the prompt")
+
 CHECKED = ("category", "sleeve_length", "garment_length", "fit", "neckline_depth", "flare",
            "waistband", "hood", "open_front")
 

@@ -5,8 +5,8 @@
 # (TRAIN_BENCH_FLAGS, e.g. --compile) and, where session_drape.sh installed warp, one drape process alone;
 # each at most LIMIT s. BENCHES picks some of them (default: all, in this order:
 # "sample_cache texture train drape sample eval eval_b verified"; sample_cache is the cached sampler alone, batch 1
-# and batched, so that the speed aims get a figure first; the held-out evaluations, slow on CUDA, come last). bench.tar in $OUT is rewritten after every step, so
-# a call cut short still brings back each report finished before (and a later call can run the rest).
+# and batched, so that the speed aims get a figure first; the held-out evaluations, slow on CUDA, come last).
+# bench.tar in $OUT is rewritten after every step, so a call cut short still brings back each report finished before (and a later call can run the rest).
 save() { cp /root/logs/*.log /root/bench/ 2>/dev/null; tar -C /root/bench -cf "$OUT/bench.tar" .; }
 want() { [[ " ${BENCHES:-sample_cache texture train drape sample eval eval_b verified} " == *" $1 "* ]]; }
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee /root/bench/card.txt

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 
 import numpy as np
 import pytest
@@ -69,8 +70,6 @@ def test_edit_keeps_unmasked_pixels(tmp_path, model_dir):
 
 
 def test_the_shipped_model_is_the_default_and_follows_the_colour(tmp_path):
-    import json
-
     from dresscode.texture.cli import SHIPPED_MODEL
 
     if not (SHIPPED_MODEL / "unet.safetensors").is_file():
