@@ -16,7 +16,8 @@ not counted. ``--workers`` runs garments in separate processes (warp's CPU backe
 on CUDA the processes share the GPU, each with its own context, started with "spawn" because a
 forked CUDA context is unusable). ``--rows`` appends every finished garment's row to a JSONL file
 as it finishes (flushed per row), so a run stopped by a time limit keeps what it measured;
-``--skip-baseline`` drops the coarse pass when time is short.
+``--skip-baseline`` drops the coarse pass when time is short. Garments go round-robin over the
+categories, so a stopped run has rows of every category.
 """
 
 from __future__ import annotations
@@ -86,6 +87,17 @@ def _coarse(config: DrapeConfig) -> DrapeConfig:
     return replace(config, edge_cm=6.0, drape_seconds=0.2, settle_min_seconds=0.1, sew_seconds=0.1, sew_hold_seconds=0.0)
 
 
+def round_robin(items: list[DrapeItem]) -> list[DrapeItem]:
+    """The first garment of each category, then the second of each, and so on (categories in their order)."""
+    by: dict[str, list[DrapeItem]] = {}
+    for item in items:
+        by.setdefault(item.category, []).append(item)
+    out = []
+    for k in range(max((len(v) for v in by.values()), default=0)):
+        out += [v[k] for v in by.values() if k < len(v)]
+    return out
+
+
 def table(rows: list[dict], base: list[dict]) -> list[dict]:
     """Per category: garments, success, mean/max seconds, baseline mean seconds and success."""
     out = []
@@ -121,6 +133,7 @@ def main() -> int:
         items = plan_items("library", out, per_category=args.per_category, seed=args.seed)
         if args.categories:
             items = [i for i in items if i.category in set(args.categories.split(","))]
+        items = round_robin(items)  # a run stopped by a time limit has reached every category
         if args.workers <= 1:
             _warm((items[0], config, args.device))
         baseline = "no baseline" if args.skip_baseline else f"baseline: the same garments at {args.baseline_edge_cm} cm"

@@ -2,7 +2,9 @@
 
 The baseline (``use_cache=False``: the whole prefix through the model at every step, as a decoder
 without a cache does) runs in the same process on the same prompts and seeds; so does the cached
-sampler without fast-forwarding forced tokens. CPU runs with ``--threads`` (2) threads; CUDA runs too
+sampler without fast-forwarding forced tokens, and, on CUDA, the cached sampler whose one-token steps
+replay CUDA graphs (``dresscode.sewinggpt.graphs``; its tokens compared with the eager sampler's at the
+same seeds: bf16 kernels that differ can flip a near tie). CPU runs with ``--threads`` (2) threads; CUDA runs too
 when available (bf16 weights and cache). Text encoding happens once, outside the timings.
 
 With ``--model DIR`` a trained model samples real patterns (temperature 0.7, top-p 0.95, CFG 2);
@@ -13,6 +15,7 @@ With ``--model`` and ``--verified K``, also the whole generation of one pattern 
 validation, the attribute reader) drawn alone and as the best of K verified candidates (one batch).
 
     python -m benchmarks.sample [--model RUN/model] [--batch 16] [--panels 3] [--threads 2] [--json out.json]
+    python -m benchmarks.sample --model models/sewinggpt-small --cuda-batch 64 256 512 [--text-cache FILE]
 """
 
 from __future__ import annotations
@@ -29,15 +32,38 @@ import torch
 
 from dresscode.sewinggpt.model import SewingGPT, preset
 from dresscode.sewinggpt.sample import SampleConfig, sample_tokens
+from dresscode.tokens import format as TF
 
 PROMPTS = ["a t-shirt, short sleeves, hip length", "a knee-length skirt, a-line", "trousers, long, loose fit",
            "a sleeveless dress, midi length, v-neck"]
 
 
-# --variants name -> (row label, SampleConfig change), in the order timed; "no-cache" is the baseline of the ratios
-VARIANTS = {"cache": ("kv-cache", {}), "no-redraws": ("kv-cache, no panel redraws", {"panel_redraws": 0}),
-            "no-fast-forward": ("kv-cache, no fast-forward", {"fast_forward": False}),
-            "no-cache": ("no cache (baseline)", {"use_cache": False})}
+# --variants name -> (row label, SampleConfig change, CUDA graphs), in the order timed; "no-cache" is the
+# baseline of the ratios; the graph variants run on CUDA only (and are compared token for token with "cache")
+VARIANTS = {"graphs": ("kv-cache, CUDA graphs", {}, True),
+            "graphs-no-redraws": ("kv-cache, CUDA graphs, no panel redraws", {"panel_redraws": 0}, True),
+            "cache": ("kv-cache", {}, False),
+            "no-redraws": ("kv-cache, no panel redraws", {"panel_redraws": 0}, False),
+            "no-fast-forward": ("kv-cache, no fast-forward", {"fast_forward": False}, False),
+            "no-cache": ("no cache (baseline)", {"use_cache": False}, False)}
+BATCH1_ONLY = ("no-redraws", "no-fast-forward")  # variants timed at batch 1 only
+
+
+def load_sampler(args, device: torch.device, dtype: str = "auto"):
+    """The --model folder's PatternSampler; with --text-cache its states instead of the text encoder."""
+    from dresscode.sewinggpt.sample import PatternSampler
+
+    encoder = None
+    if args.text_cache:
+        from dresscode.sewinggpt.checkpoint import read_config
+        from dresscode.text.cached import CachedTextEncoder
+
+        encoder = CachedTextEncoder(args.text_cache, device=device)
+        record = read_config(args.model).get("text_encoder", {})
+        if not encoder.matches(record):
+            sys.exit(f"--text-cache {args.text_cache}: made with {encoder.config().get('name')} weights other "
+                     f"than the model's text encoder")
+    return PatternSampler.from_dir(args.model, device=str(device), dtype=dtype, text_encoder=encoder)
 
 
 def build(args, device: torch.device):
@@ -45,10 +71,8 @@ def build(args, device: torch.device):
     random caption states (and unit edge statistics, so that panel redraws are in the timings either way)."""
     dtype = torch.bfloat16 if device.type == "cuda" else torch.float32
     if args.model:
-        from dresscode.sewinggpt.sample import PatternSampler
-
-        sampler = PatternSampler.from_dir(args.model, device=str(device), dtype=str(dtype).split(".")[1])
-        config = SampleConfig(max_panels=args.max_panels or 30)
+        sampler = load_sampler(args, device, dtype=str(dtype).split(".")[1])
+        config = SampleConfig(max_panels=args.max_panels or sampler.panel_cap)  # END forced where the sampler forces it
         return (sampler.model, lambda b: sampler.memory([PROMPTS[i % len(PROMPTS)] for i in range(b)], config.guidance),
                 config, sampler.stats, sampler.extent_cap)
     torch.manual_seed(0)
@@ -63,45 +87,78 @@ def build(args, device: torch.device):
     return model, memory, SampleConfig(max_panels=args.panels, guidance=1.0), unit, None
 
 
-def timed(model, memory, guided, batch, config, seed, device, stats=None,
-          max_extent=None) -> tuple[float, dict, torch.Tensor]:
+def timed(model, memory, guided, batch, config, seed, device, stats=None, max_extent=None,
+          stepper=None) -> tuple[float, dict, torch.Tensor, torch.Tensor]:
     sync = torch.cuda.synchronize if device.type == "cuda" else (lambda: None)
     generator = torch.Generator(device=device).manual_seed(seed)
     sync()
     t0 = time.perf_counter()
-    _, lengths, counters = sample_tokens(model, memory, batch, config=config, generator=generator, guided=guided,
-                                         stats=stats, max_extent=max_extent)
+    tokens, lengths, counters = sample_tokens(model, memory, batch, config=config, generator=generator, guided=guided,
+                                              stats=stats, max_extent=max_extent, stepper=stepper)
     sync()
-    return time.perf_counter() - t0, counters, lengths
+    return time.perf_counter() - t0, counters, lengths, tokens
+
+
+def same_share(a: torch.Tensor, b: torch.Tensor) -> float:
+    """Share of rows two token batches (B, T) agree on entirely (PAD-extended to one length)."""
+    width = max(a.shape[1], b.shape[1])
+    a, b = (torch.nn.functional.pad(t, (0, width - t.shape[1]), value=TF.PAD) for t in (a, b))
+    return float((a == b).all(dim=1).float().mean())
 
 
 def run_device(args, device: torch.device) -> list[dict]:
+    from dresscode.sewinggpt.graphs import GraphedStep
+
     model, make_memory, base, stats, cap = build(args, device)
-    batches = [1, args.batch if device.type == "cpu" else args.cuda_batch]
-    variants = [(label, replace(base, **change)) for key, (label, change) in VARIANTS.items() if key in args.variants]
+    batches = [1, args.batch] if device.type == "cpu" else list(args.cuda_batch)
+    variants = [(key, label, replace(base, **change), graphs) for key, (label, change, graphs) in VARIANTS.items()
+                if key in args.variants and (device.type == "cuda" or not graphs)]
+    stepper = GraphedStep(model) if device.type == "cuda" and any(v[3] for v in variants) else None
     rows = []
     memory1, guided = make_memory(1)
     timed(model, memory1, guided, 1, replace(base, max_panels=1), 0, device, stats, cap)  # warm-up (allocator, kernels)
     for batch in batches:
         memory, guided = make_memory(batch)
-        base_time = None
-        results = []
-        for label, config in variants:
-            if batch > 1 and label.startswith("kv-cache, no"):
+        base_time, results, drawn = None, [], {}  # drawn: (variant key, seed) -> tokens
+        for key, label, config, graphs in variants:
+            if batch > 1 and key in BATCH1_ONLY:
                 continue
+            step = stepper if graphs else None
+            captured, first = (step.captured if step else 0), None
             seconds = []
-            for r in range(args.repeats):
-                s, counters, lengths = timed(model, memory, guided, batch, config, r, device, stats, cap)
+            try:
+                runs = list(range(args.repeats + (1 if graphs else 0)))  # graphs: one untimed run captures the buckets
+                measured = [(r, *timed(model, memory, guided, batch, config, r % args.repeats, device, stats, cap,
+                                       stepper=step)) for r in runs]
+            except Exception as err:  # noqa: BLE001  (one variant failing must not lose the others' rows)
+                import traceback
+
+                traceback.print_exc()
+                row = {"device": device_label(device, args.threads), "batch": batch, "variant": label,
+                       "error": f"{type(err).__name__}: {err}"[:500]}
+                rows.append(row)
+                print(json.dumps(row), flush=True)
+                continue
+            for r, s, counters, lengths, tokens in measured:
+                if graphs and first is None:
+                    first = s
+                    continue
                 seconds.append(s)
+                drawn[key, r % args.repeats] = tokens
             s = min(seconds)
-            results.append((label, s, counters, lengths))
-            if label.startswith("no cache"):
+            extra = {"graphs_captured": step.captured - captured, "first_run_s": round(first, 4)} if graphs else {}
+            results.append((key, label, s, counters, lengths, extra))
+            if key == "no-cache":
                 base_time = s
-        for label, s, counters, lengths in results:
+        for key, label, s, counters, lengths, extra in results:
+            eager = "cache" if key == "graphs" else "no-redraws" if key == "graphs-no-redraws" else None
+            same = [same_share(t, drawn[eager, r]) for (k, r), t in drawn.items() if k == key and (eager, r) in drawn]
+            if same:  # the same seeds drawn by the eager sampler: rows identical token for token
+                extra["same_tokens_as_eager"] = round(sum(same) / len(same), 3)
             row = {"device": device_label(device, args.threads), "batch": batch, "variant": label,
                    "seconds": round(s, 4), "patterns_per_s": round(batch / s, 3), "s_per_pattern": round(s / batch, 4),
                    "speedup_vs_no_cache": round(base_time / s, 2) if base_time else None,
-                   "mean_tokens": float(lengths.float().mean()), **counters}
+                   "mean_tokens": float(lengths.float().mean()), **counters, **extra}
             rows.append(row)
             print(json.dumps(row), flush=True)
     return rows
@@ -109,9 +166,7 @@ def run_device(args, device: torch.device) -> list[dict]:
 
 def validity(args, device: torch.device) -> dict:
     """Draw ``--validity`` patterns once each (no regeneration) and count the ones passing validation."""
-    from dresscode.sewinggpt.sample import PatternSampler
-
-    sampler = PatternSampler.from_dir(args.model, device=str(device))
+    sampler = load_sampler(args, device)
     prompts = [PROMPTS[i % len(PROMPTS)] for i in range(args.validity)]
     gen = sampler.generate(prompts, seed=0, config=SampleConfig(max_attempts=1))
     kinds: dict[str, int] = {}
@@ -130,9 +185,7 @@ def validity(args, device: torch.device) -> dict:
 def verified(args, device: torch.device) -> list[dict]:
     """Seconds a pattern of PatternSampler.generate, one prompt at a time: alone, then best of ``--verified``
     (and with ``--rounds`` r > 1: up to r batches of them)."""
-    from dresscode.sewinggpt.sample import PatternSampler
-
-    sampler = PatternSampler.from_dir(args.model, device=str(device))
+    sampler = load_sampler(args, device)
     sampler.generate(PROMPTS[:1], seed=99, config=SampleConfig(max_panels=1))  # warm-up
     rows, alone = [], None
     cases = [(1, 1), (args.verified, 1)] + ([(args.verified, args.rounds)] if args.rounds > 1 else [])
@@ -161,9 +214,10 @@ def main(argv=None) -> int:
     p.add_argument("--model", type=Path, help="a trained model folder (default: a random --preset model)")
     p.add_argument("--preset", default="small")
     p.add_argument("--panels", type=int, default=3, help="panels a random model samples")
-    p.add_argument("--max-panels", type=int, help="cap for a trained model (default 30)")
+    p.add_argument("--max-panels", type=int, help="cap for a trained model (default: its sampler's, two panels past "
+                   "the longest training garment)")
     p.add_argument("--batch", type=int, default=8, help="the batched size on CPU")
-    p.add_argument("--cuda-batch", type=int, default=64, help="the batched size on CUDA")
+    p.add_argument("--cuda-batch", type=int, nargs="+", default=[1, 64], help="batch sizes timed on CUDA")
     p.add_argument("--repeats", type=int, default=2, help="timed runs per case (the fastest is reported)")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--devices", nargs="*", default=["cpu"] + (["cuda"] if torch.cuda.is_available() else []))
@@ -173,8 +227,18 @@ def main(argv=None) -> int:
                    "candidates (another only while the best disagrees with the prompt)")
     p.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated subset of the sampler variants "
                    f"timed, of {','.join(VARIANTS)} (default all; without no-cache the rows have no ratio)")
+    p.add_argument("--text-cache", type=Path, help="with --model: the prompts' token states from this file "
+                   "(--write-text-cache) instead of the text encoder (a machine without its weights)")
+    p.add_argument("--write-text-cache", type=Path, metavar="FILE", help="write the prompts' token states "
+                   "(the model's text encoder, here) to FILE and stop")
     p.add_argument("--json", type=Path)
     args = p.parse_args(argv)
+    if args.write_text_cache:
+        from dresscode.text.cached import write_text_cache
+
+        path = write_text_cache(args.write_text_cache, PROMPTS)
+        print(f"text cache: {path} ({len(PROMPTS)} prompts and '', {path.stat().st_size / 1e3:.0f} kB)")
+        return 0
     args.variants = {v.strip() for v in args.variants.split(",") if v.strip()}
     if args.variants - set(VARIANTS):
         p.error(f"--variants: unknown {sorted(args.variants - set(VARIANTS))}; known: {list(VARIANTS)}")

@@ -7,6 +7,7 @@ FLOPs per token: ``SewingGPT.flops_per_token`` (6 N + caption side + causal atte
 MFU = FLOPs/s / peak (H100 SXM bf16 dense: 989 TFLOP/s; ``--peak`` for other cards).
 
     python -m benchmarks.train --preset small paper --batch 64 --length 717 [--compile]
+    python -m benchmarks.train --preset paper --batch 64 128 --compile --compile-mode max-autotune-no-cudagraphs --profile 12
     python -m benchmarks.train --variant 8x224x4x896 --variant 6x256x4x1024     (layers x d x heads x ffn)
 """
 
@@ -41,11 +42,11 @@ def synthetic_batch(batch: int, length: int, device) -> tuple[torch.Tensor, torc
 
 
 def measure(config, *, batch: int, length: int, steps: int, warmup: int, device, compile: bool,
-            text_length: int, encoder=None) -> dict:
+            text_length: int, encoder=None, compile_mode: str | None = None, profile: int = 0) -> dict:
     torch.manual_seed(0)
     model = SewingGPT(config).to(device)
     optimizer = make_optimizer(model, TrainConfig(), device)
-    step_model = torch.compile(model, dynamic=False) if compile else model
+    step_model = torch.compile(model, dynamic=False, mode=compile_mode) if compile else model
     tokens, lengths = synthetic_batch(batch, length, device)
     states = torch.randn(batch, text_length, config.text_dim, device=device)
     mask = torch.ones(batch, text_length, dtype=torch.bool, device=device)
@@ -77,6 +78,7 @@ def measure(config, *, batch: int, length: int, steps: int, warmup: int, device,
         step()
     sync()
     seconds = (time.perf_counter() - t0) / steps
+    kernels = top_kernels(step, profile, device) if profile else None
     T = tokens.shape[1] - 1
     tokens_per_s = batch * T / seconds
     flops = model.flops_per_token(T, text_length) * tokens_per_s
@@ -86,14 +88,32 @@ def measure(config, *, batch: int, length: int, steps: int, warmup: int, device,
             "params_M": round(model.param_count() / 1e6, 3), "fp16_MB": round(2 * model.param_count() / 1e6, 2),
             "batch": batch, "length": T, "compile": compile, "step_ms": round(1e3 * seconds, 2),
             "tokens_per_s": round(tokens_per_s), "TFLOP_s": round(flops / 1e12, 2),
-            "MFU": round(flops / peak, 4) if device.type == "cuda" else None, "peak_GiB": round(mem, 2)}
+            "MFU": round(flops / peak, 4) if device.type == "cuda" else None, "peak_GiB": round(mem, 2),
+            "dropout": config.dropout, **({"compile_mode": compile_mode or "default"} if compile else {}),
+            **({"top_kernels": kernels} if kernels else {})}
+
+
+def top_kernels(step, count: int, device) -> list[list]:
+    """Where one more step's time goes: the ``count`` costliest kernels (name, ms, share of the step)."""
+    from torch.profiler import ProfilerActivity, profile
+
+    activities = [ProfilerActivity.CPU] + ([ProfilerActivity.CUDA] if device.type == "cuda" else [])
+    with profile(activities=activities) as prof:
+        step()
+        if device.type == "cuda":
+            torch.cuda.synchronize()
+    attr = "self_device_time_total" if device.type == "cuda" else "self_cpu_time_total"
+    events = [e for e in prof.key_averages() if getattr(e, attr, 0) > 0]
+    total = sum(getattr(e, attr) for e in events) or 1.0
+    events.sort(key=lambda e: getattr(e, attr), reverse=True)
+    return [[e.key[:80], round(getattr(e, attr) / 1e3, 3), round(getattr(e, attr) / total, 3)] for e in events[:count]]
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--preset", nargs="*", default=["small"], help="presets to measure (small, paper, tiny)")
     p.add_argument("--variant", action="append", default=[], help="LAYERSxDxHEADSxFFN, e.g. 8x224x4x896")
-    p.add_argument("--batch", type=int, default=64)
+    p.add_argument("--batch", type=int, nargs="+", default=[64], help="batch size(s)")
     p.add_argument("--length", type=int, default=717, help="sequence length (6 panels = 716 + 1)")
     p.add_argument("--steps", type=int, default=20)
     p.add_argument("--warmup", type=int, default=5)
@@ -101,6 +121,9 @@ def main(argv=None) -> int:
     p.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     p.add_argument("--threads", type=int, default=2, help="CPU threads")
     p.add_argument("--compile", action="store_true", help="also measure torch.compile")
+    p.add_argument("--compile-mode", help="torch.compile mode, e.g. max-autotune-no-cudagraphs (default: default)")
+    p.add_argument("--dropout", type=float, help="override the presets' dropout (the paper preset: 0.1)")
+    p.add_argument("--profile", type=int, default=0, metavar="N", help="list the N costliest kernels of a step")
     p.add_argument("--text-encoder", help="run this frozen text encoder each step too (e.g. minilm)")
     p.add_argument("--peak", type=float, help="peak FLOP/s of the card (default H100 bf16 dense 989e12)")
     p.add_argument("--json", type=Path, help="write the rows here")
@@ -118,20 +141,27 @@ def main(argv=None) -> int:
 
         encoder = build_text_encoder(args.text_encoder, device=device)
     text_dim = encoder.dim if encoder else 384
-    configs = [(name, preset(name, text_dim=text_dim)) for name in args.preset]
+    drop = {} if args.dropout is None else {"dropout": args.dropout}
+    configs = [(name, preset(name, text_dim=text_dim, **drop)) for name in args.preset]
     for v in args.variant:
         L, d, h, f = (int(x) for x in v.lower().split("x"))
-        configs.append((v, preset("small", n_layer=L, n_embd=d, n_head=h, ffn=f, text_hidden=d, text_dim=text_dim)))
+        configs.append((v, preset("small", n_layer=L, n_embd=d, n_head=h, ffn=f, text_hidden=d, text_dim=text_dim,
+                                  **drop)))
     name = torch.cuda.get_device_name(device) if device.type == "cuda" else f"CPU, {args.threads} threads"
     print(f"device: {name}; batch {args.batch} x length {args.length}; text encoder: {args.text_encoder or 'none'}")
     rows = []
     for label, config in configs:
-        for compiled in ([False, True] if args.compile else [False]):
-            row = {"config": label, **measure(config, batch=args.batch, length=args.length, steps=args.steps,
-                                               warmup=args.warmup, device=device, compile=compiled,
-                                               text_length=args.text_length, encoder=encoder)}
-            rows.append(row)
-            print(json.dumps(row), flush=True)
+        for batch in args.batch:
+            for compiled in ([False, True] if args.compile else [False]):
+                row = {"config": label, **measure(config, batch=batch, length=args.length, steps=args.steps,
+                                                   warmup=args.warmup, device=device, compile=compiled,
+                                                   text_length=args.text_length, encoder=encoder,
+                                                   compile_mode=args.compile_mode, profile=args.profile)}
+                rows.append(row)
+                print(json.dumps(row), flush=True)
+                if device.type == "cuda":
+                    torch.cuda.empty_cache()
+                    torch.cuda.reset_peak_memory_stats(device)
     if args.json:
         args.json.write_text(json.dumps({"device": name, "rows": rows}, indent=1))
     return 0

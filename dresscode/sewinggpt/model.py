@@ -13,6 +13,8 @@ The text states (CLIP 1024 there, MiniLM 384 here) go through a small MLP to wid
 Inference is served by :class:`KVCache`: one preallocated (B, nh, max_length, hs) buffer per layer;
 a step writes its keys/values at [S - T, S) and attends to [0, S) only. The cross-attention keys and
 values of the caption do not change while decoding, so :meth:`SewingGPT.prepare` computes them once.
+:meth:`SewingGPT.decode_step` is the same one-token step with fixed shapes (the position a device
+tensor, a fixed span of the cache attended to), which :mod:`dresscode.sewinggpt.graphs` captures.
 """
 
 from __future__ import annotations
@@ -60,6 +62,10 @@ class TripleEmbedding(nn.Module):
         pos = slice(start, start + T)
         return self.value(idx) + self.param(self.param_index[pos]) + self.panel(self.panel_index[pos])
 
+    def at(self, idx: torch.Tensor, position: torch.Tensor) -> torch.Tensor:
+        """idx (B, 1) at the position held by the device tensor ``position`` (1,) -> (B, 1, d); no host sync."""
+        return self.value(idx) + self.param(self.param_index[position]) + self.panel(self.panel_index[position])
+
 
 # --- attention -----------------------------------------------------------------------------------
 
@@ -91,6 +97,25 @@ class KVCache:
         self.v[layer, :, :, start:stop] = v
         return self.k[layer, :, :, :stop], self.v[layer, :, :, :stop]
 
+    def write_at(self, layer: int, k: torch.Tensor, v: torch.Tensor, position: torch.Tensor,
+                 span: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """One position's k, v (B, nh, 1, hs) written at the device tensor ``position`` (1,); returns the
+        first ``span`` positions (B, nh, span, hs). Shapes do not depend on the position (a CUDA graph's step);
+        ``length`` is the caller's to advance."""
+        self.k[layer].index_copy_(2, position, k)
+        self.v[layer].index_copy_(2, position, v)
+        return self.k[layer, :, :, :span], self.v[layer, :, :, :span]
+
+
+@dataclass(frozen=True)
+class Step:
+    """A one-token decode step whose shapes are fixed: the position as a device tensor (1,) long, the
+    cache span attended to (a bucket >= position + 1) and its mask (1, span) bool = arange(span) <= position."""
+
+    position: torch.Tensor
+    span: int
+    visible: torch.Tensor
+
 
 def split_heads(x: torch.Tensor, n_head: int) -> torch.Tensor:
     B, T, d = x.shape
@@ -110,10 +135,15 @@ class CausalSelfAttention(nn.Module):
         self.proj = nn.Linear(config.n_embd, config.n_embd, bias=config.bias)
         self.resid_dropout = nn.Dropout(config.dropout)
 
-    def forward(self, x: torch.Tensor, cache: KVCache | None = None, layer: int = 0) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, cache: KVCache | None = None, layer: int = 0,
+                step: Step | None = None) -> torch.Tensor:
         T = x.shape[1]
         q, k, v = self.qkv(x).split(x.shape[-1], dim=2)  # 3 x (B, T, d)
         q, k, v = (split_heads(t, self.n_head) for t in (q, k, v))  # 3 x (B, nh, T, hs)
+        if step is not None:  # one token at a device-held position, attending to a fixed span of the cache
+            k, v = cache.write_at(layer, k, v, step.position, step.span)  # (B, nh, span, hs)
+            y = F.scaled_dot_product_attention(q, k, v, attn_mask=step.visible)  # visible (1, span): <= position
+            return self.resid_dropout(self.proj(merge_heads(y)))
         start = 0
         if cache is not None:
             start = cache.length
@@ -180,8 +210,8 @@ class Block(nn.Module):
         self.ln_mlp = nn.LayerNorm(config.n_embd, bias=config.bias)
         self.mlp = MLP(config)
 
-    def forward(self, x, kv, mask, cache: KVCache | None = None, layer: int = 0):
-        x = x + self.self_attn(self.ln_self(x), cache, layer)
+    def forward(self, x, kv, mask, cache: KVCache | None = None, layer: int = 0, step: Step | None = None):
+        x = x + self.self_attn(self.ln_self(x), cache, layer, step)
         x = x + self.cross_attn(self.ln_cross(x), kv, mask)
         return x + self.mlp(self.ln_mlp(x))
 
@@ -304,6 +334,22 @@ class SewingGPT(nn.Module):
         if cache is not None:
             cache.length += idx.shape[1]
         return self.head(self.ln_f(x))  # (B, T, V)
+
+    def decode_step(self, idx: torch.Tensor, position: torch.Tensor, memory: TextMemory, cache: KVCache,
+                    span: int) -> torch.Tensor:
+        """One token per row, idx (B, 1), at the device tensor ``position`` (1,) -> logits (B, V).
+
+        Writes its keys/values at ``position`` and attends to the cache's first ``span`` positions (those
+        after ``position`` masked), so neither shapes nor host values depend on the position: the step a
+        CUDA graph captures once per span bucket (:mod:`dresscode.sewinggpt.graphs`). Leaves
+        ``cache.length`` alone. Same result as :meth:`decode` of that token.
+        """
+        visible = (torch.arange(span, device=idx.device) <= position)[None]  # (1, span)
+        step = Step(position, span, visible)
+        x = self.embed.at(idx, position)  # (B, 1, d)
+        for layer, block in enumerate(self.blocks):
+            x = block(x, memory.kv[layer], memory.mask, cache, layer, step)
+        return self.head(self.ln_f(x))[:, -1]  # (B, V)
 
     def forward(self, idx: torch.Tensor, text_states: torch.Tensor, text_mask: torch.Tensor) -> torch.Tensor:
         """Teacher forcing: idx (B, T), captions (B, L, text_dim) + (B, L) -> logits (B, T, V)."""

@@ -64,6 +64,7 @@ class SampleConfig:
     max_panels: int = MAX_PANELS  # END is forced after this many panels
     min_panels: int = 1           # END is allowed from this many panels on (completion: one more than given)
     use_cache: bool = True        # False: recompute the whole prefix every step (the benchmark baseline)
+    cuda_graphs: bool = True      # on CUDA, one-token steps replay captured graphs (dresscode.sewinggpt.graphs)
     fast_forward: bool = True     # feed runs of forced tokens in one model call
     max_attempts: int = 4         # draws per pattern; a pattern failing validation is drawn again
     validate: bool = True         # check decoded patterns (dresscode.pattern.validate)
@@ -201,7 +202,8 @@ def pick(logits: torch.Tensor, allowed: torch.Tensor, config: SampleConfig,
 @torch.no_grad()
 def sample_tokens(model: SewingGPT, memory: TextMemory, batch: int, *, config: SampleConfig = SampleConfig(),
                   prefix: torch.Tensor | None = None, generator: torch.Generator | None = None,
-                  guided: bool = False, stats=None, max_extent=None) -> tuple[torch.Tensor, torch.Tensor, dict]:
+                  guided: bool = False, stats=None, max_extent=None,
+                  stepper=None) -> tuple[torch.Tensor, torch.Tensor, dict]:
     """Sample ``batch`` sequences; returns tokens (B, T) (PAD after END), lengths (B,) and counters.
 
     ``memory`` has B rows, or 2B with ``guided`` (conditional rows first, then unconditional ones).
@@ -210,7 +212,9 @@ def sample_tokens(model: SewingGPT, memory: TextMemory, batch: int, *, config: S
     validation would reject its outline: the whole batch steps back to the panel's first token, the
     rows whose panel passed replay their tokens (forced) and the others sample anew; panels are fixed
     blocks, so every row is at the same panel and nothing but this panel is redrawn. ``max_extent``
-    (cm, width and height) redraws a panel larger than that the same way.
+    (cm, width and height) redraws a panel larger than that the same way. ``stepper`` (a
+    :class:`~dresscode.sewinggpt.graphs.GraphedStep` of this model) serves the one-token calls from
+    its static cache (CUDA graphs on a GPU); calls of several tokens stay eager on the same cache.
     """
     device = model.head.weight.device
     max_length = min(model.config.block_size, 2 + PANEL_TOKENS * config.max_panels)
@@ -229,7 +233,11 @@ def sample_tokens(model: SewingGPT, memory: TextMemory, batch: int, *, config: S
         grammar.replay(prefix)
         position = prefix.shape[1]
     rows = 2 * batch if guided else batch
-    cache = model.new_cache(rows, max_length=max_length) if config.use_cache else None
+    stepper = stepper if config.use_cache else None
+    if stepper is not None:
+        cache = stepper.bind(memory, max_length)
+    else:
+        cache = model.new_cache(rows, max_length=max_length) if config.use_cache else None
     counters = {"model_calls": 0, "forced_skipped": 0, "positions": 0, "panel_redraws": 0}
     panel_start = position if (position - 1) % PANEL_TOKENS == 0 else -1  # -1: inside a given prefix's panel
     live, tries, replay = grammar.done.logical_not(), 0, None  # rows drawing this panel; its draws; kept tokens
@@ -260,7 +268,10 @@ def sample_tokens(model: SewingGPT, memory: TextMemory, batch: int, *, config: S
             continue
         fed = tokens[:, cache.length:position] if cache is not None else tokens[:, :position]  # (B, k)
         fed = torch.cat([fed, fed]) if guided else fed  # (2B, k): same tokens, two captions
-        logits = model.decode(fed, memory, cache)[:, -1].float()  # (rows, V) for the next position
+        if stepper is not None and fed.shape[1] == 1:
+            logits = stepper(fed, cache)  # (rows, V) float32
+        else:
+            logits = model.decode(fed, memory, cache)[:, -1].float()  # (rows, V) for the next position
         counters["model_calls"] += 1
         if guided:
             cond, uncond = logits[:batch], logits[batch:]
@@ -325,6 +336,17 @@ class PatternSampler:
         # END is forced this many panels in: two more than the longest training garment (a model past what it
         # saw wanders on; one such row in a batch would keep every row decoding to MAX_PANELS)
         self.panel_cap = MAX_PANELS if data_max_panels is None else min(MAX_PANELS, data_max_panels + 2)
+        self._graphed = None  # the GraphedStep of a CUDA model, built at its first use and kept (its graphs)
+
+    def stepper(self, config: SampleConfig):
+        """The CUDA-graph step for this config, or None (CPU, no cache, or graphs turned off)."""
+        if self.device.type != "cuda" or not (config.cuda_graphs and config.use_cache):
+            return None
+        if self._graphed is None:
+            from dresscode.sewinggpt.graphs import GraphedStep
+
+            self._graphed = GraphedStep(self.model)
+        return self._graphed
 
     @classmethod
     def from_dir(cls, path: str | Path, *, device: str = "auto", dtype: str = "auto", text_encoder=None) -> PatternSampler:
@@ -358,7 +380,7 @@ class PatternSampler:
         generator = torch.Generator(device=self.device).manual_seed(int(seed))
         tokens, lengths, counters = sample_tokens(self.model, memory, len(prompts), config=config, prefix=prefix,
                                                   generator=generator, guided=guided, stats=self.stats,
-                                                  max_extent=self.extent_cap)
+                                                  max_extent=self.extent_cap, stepper=self.stepper(config))
         tokens, lengths = tokens.cpu().numpy(), lengths.cpu().numpy()
         return [tokens[i, :lengths[i]].astype(np.int16) for i in range(len(prompts))], counters
 

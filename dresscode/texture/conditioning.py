@@ -16,12 +16,12 @@ Three sources, one interface (``encode(captions) -> (states (B, L, D) float32, m
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from pathlib import Path
 
 import torch
 
+from dresscode.text.cached import write_text_cache  # noqa: F401  (the texture trainer's --write-text-cache)
 from dresscode.texture.maps import TextureError
 
 
@@ -81,57 +81,32 @@ class CachedConditioner:
     """Token states of a fixed caption set, read from ``write_text_cache``'s file."""
 
     def __init__(self, path: str | Path, *, device: str | torch.device = "cpu"):
-        from safetensors import safe_open
+        from dresscode.text.cached import CachedTextEncoder
+        from dresscode.text.encoders import TextEncoderError
 
         self.path = Path(path)
-        if not self.path.is_file():
-            raise TextureError(f"text cache {self.path}: no such file")
-        with safe_open(str(self.path), framework="pt") as handle:
-            meta = handle.metadata() or {}
-            self.states = handle.get_tensor("states").float()                           # (N, L, D)
-            self.lengths = handle.get_tensor("lengths").long()                          # (N,)
-        self.captions = json.loads(meta.get("captions", "[]"))
-        self.encoder_config = json.loads(meta.get("encoder", "{}"))
-        self.index = {c: i for i, c in enumerate(self.captions)}
-        self.dim = self.states.shape[-1]
-        self.to(device)
+        try:
+            self.cached = CachedTextEncoder(path, device=device)
+        except TextEncoderError as err:
+            raise TextureError(str(err)) from err
+        self.encoder_config = self.cached.encoder_config
+        self.dim = self.cached.dim
 
     def to(self, device) -> CachedConditioner:
-        self.device = torch.device(device)
-        self.states, self.lengths = self.states.to(self.device), self.lengths.to(self.device)
+        self.cached.to(device)
         return self
 
     def encode(self, captions: Sequence[str]) -> tuple[torch.Tensor, torch.Tensor]:
-        missing = [c for c in captions if c not in self.index]
-        if missing:
-            raise TextureError(f"text cache {self.path} has no states for {missing[:3]} "
-                               f"({len(missing)} captions); rebuild it or install the text encoder")
-        rows = torch.tensor([self.index[c] for c in captions], device=self.device)
-        lengths = self.lengths[rows]
-        width = int(lengths.max()) if len(rows) else 1
-        states = self.states[rows, :width]                                             # (B, L, D)
-        mask = torch.arange(width, device=self.device)[None] < lengths[:, None]        # (B, L)
-        return states, mask
+        from dresscode.text.encoders import TextEncoderError
+
+        try:
+            out = self.cached.encode(list(captions))
+        except TextEncoderError as err:
+            raise TextureError(str(err)) from err
+        return out.states, out.mask
 
     def spec(self) -> dict:
         return {"kind": "encoder", "encoder": self.encoder_config}
-
-
-def write_text_cache(path: str | Path, captions: Sequence[str], *, encoder: str = "minilm",
-                     batch_size: int = 256) -> Path:
-    """Encode ``captions`` (plus "" for classifier-free guidance) and store them as float16."""
-    from safetensors.torch import save_file
-
-    from dresscode.data.atomic import atomic_path
-    from dresscode.text import make_text_encoder
-
-    text = make_text_encoder(encoder)
-    captions = sorted(set(captions) | {""})
-    out = text.encode(captions, batch_size=batch_size)
-    meta = {"captions": json.dumps(captions), "encoder": json.dumps(text.config())}
-    with atomic_path(path) as tmp:
-        save_file({"states": out.states.half().contiguous(), "lengths": out.lengths.int()}, str(tmp), metadata=meta)
-    return Path(path)
 
 
 def make_conditioner(spec: str | dict, *, device: str | torch.device = "cpu",

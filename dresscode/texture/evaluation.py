@@ -49,8 +49,9 @@ def _seams(materials) -> dict:
 
 
 def evaluate_model(model, conditioner, judge, pool, *, prompts: int = 42, size: int = 256, steps: int | None = None,
-                   baseline_prompts: int = 8, seed: int = 0) -> tuple[dict, list]:
-    """The metrics dict and the generated materials (see the module docstring)."""
+                   baseline_prompts: int = 8, seed: int = 0, guidances: tuple[float, ...] = ()) -> tuple[dict, list]:
+    """The metrics dict and the generated materials (see the module docstring). ``guidances``: more
+    classifier-free guidance scales at which the same prompts are generated and judged (a sweep)."""
     from dresscode.evaluate.texture_metrics import prompt_adherence, untiled_baseline
     from dresscode.texture.circular import make_zero_padded
     from dresscode.texture.judge import judge_accuracy
@@ -83,7 +84,15 @@ def evaluate_model(model, conditioner, judge, pool, *, prompts: int = 42, size: 
     if judge is not None:
         adherence = prompt_adherence(judge, [m.diffuse for m in generated], [pool.families[i] for i in rows],
                                      [pool.colours[i] for i in rows])
-        metrics["adherence"] = {"generated": adherence, "judge_on_real_held_out": judge_accuracy(judge, pool)}
+        metrics["adherence"] = {"generated": adherence, "judge_on_real_held_out": judge_accuracy(judge, pool),
+                                "guidance": model.config.guidance}
+        sweep = {}
+        for g in guidances:
+            maps = generate(model, conditioner, captions, size=size, steps=steps, seed=seed, batch_size=8, guidance=g)
+            sweep[str(g)] = prompt_adherence(judge, [m.diffuse for m in maps], [pool.families[i] for i in rows],
+                                             [pool.colours[i] for i in rows])
+        if sweep:
+            metrics["adherence"]["by_guidance"] = sweep
     return metrics, generated
 
 
@@ -111,7 +120,7 @@ def evaluate_run(session) -> dict:
     judge = Judge.load(judge_path, device=session.device) if judge_path.is_file() else None
     metrics, generated = evaluate_model(session.model, session.conditioner, judge, session.pools["eval"],
                                         prompts=session.train.eval_prompts, size=session.train.eval_size,
-                                        seed=session.train.seed)
+                                        seed=session.train.seed, guidances=session.train.eval_guidance)
     metrics["hardware"] = {"device": str(session.device), "name": _device_name(session.device)}
     atomic_write_text(session.out / "metrics.json", json.dumps(metrics, indent=2))
     try:

@@ -76,6 +76,7 @@ class TrainConfig:
     log_every: int = 50
     eval_prompts: int = 42                 # generated maps judged at the end (0 = no evaluation)
     eval_size: int = 256
+    eval_guidance: tuple[float, ...] = ()  # more guidance scales judged at the end (a sweep; the config's is always)
     text_cache: str = ""                   # write_text_cache file used instead of the text encoder
     device: str = "auto"
 
@@ -353,6 +354,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--source", default="procedural", help="'procedural' or an ingested material dataset folder")
     p.add_argument("--text-cache", default="", help="a --write-text-cache file (no text encoder needed)")
     p.add_argument("--eval-prompts", type=int, help="generated maps judged at the end (0 = none)")
+    p.add_argument("--eval-guidance", default="", help="comma-separated guidance scales also judged at the end")
     p.add_argument("--batch-unet", type=int)
     p.add_argument("--write-text-cache", type=Path, metavar="FILE",
                    help="write the procedural vocabulary's MiniLM states to FILE and exit")
@@ -379,6 +381,8 @@ def main(argv: list[str] | None = None) -> int:
             options["pool_size"] = args.pool_size
         if args.eval_prompts is not None:
             options["eval_prompts"] = args.eval_prompts
+        if args.eval_guidance:
+            options["eval_guidance"] = tuple(float(g) for g in args.eval_guidance.split(","))
         if args.batch_unet is not None:
             options["batch_unet"] = args.batch_unet
         if args.preset == "tiny":       # CPU-sized pools and batches

@@ -103,6 +103,74 @@ def test_kv_cache_matches_the_full_forward():
     torch.testing.assert_close(torch.cat(parts, 1), full, atol=1e-5, rtol=1e-4)
 
 
+def test_fixed_shape_step_matches_the_dynamic_cache():
+    """decode_step (the position a device tensor, a fixed span of the cache) = decode of one token."""
+    torch.manual_seed(0)
+    model = SewingGPT(preset("tiny", text_dim=8)).eval()
+    idx = torch.randint(0, F.VOCAB_SIZE, (2, 30))
+    states, mask = torch.randn(2, 5, 8), torch.tensor([[1, 1, 1, 0, 0], [1, 1, 1, 1, 1]], dtype=torch.bool)
+    with torch.no_grad():
+        memory = model.prepare(states, mask)
+        dynamic, fixed = model.new_cache(2, max_length=40), model.new_cache(2, max_length=40)
+        model.decode(idx[:, :7], memory, dynamic)
+        model.decode(idx[:, :7], memory, fixed)
+        for t in range(7, 30):
+            want = model.decode(idx[:, t:t + 1], memory, dynamic)[:, -1]
+            span = 16 if t < 16 else 40  # positions past t inside the span hold zeros or stale values: masked
+            got = model.decode_step(idx[:, t:t + 1], torch.tensor([t]), memory, fixed, span)
+            fixed.length = t + 1
+            torch.testing.assert_close(got, want, atol=1e-5, rtol=1e-4)
+    torch.testing.assert_close(fixed.k[:, :, :, :30], dynamic.k[:, :, :, :30])
+
+
+def test_graphed_step_samples_token_for_token_what_the_cached_sampler_does(trained):
+    """The static-buffer step behind the CUDA graphs, run eagerly on CPU: same tokens as the dynamic cache,
+    with guidance, panel redraws, a completion prefix, and shapes rebound between batches."""
+    from dresscode.sewinggpt.graphs import GraphedStep
+    from dresscode.sewinggpt.sample import sample_tokens
+
+    sampler = PatternSampler.from_dir(trained / "model", device="cpu")
+    step = GraphedStep(sampler.model, graphs=False, bucket=32, keep=2)
+    assert sampler.stepper(SampleConfig()) is None  # graphs are for CUDA models only
+    (_, pattern), = garment_patterns(1, ("pants",))
+    front = pattern.with_(panels={k: v for k, v in list(pattern.panels.items())[:1]}, stitches=(), panel_order=())
+    from dresscode.tokens.codec import encode_pattern
+
+    prefix = torch.from_numpy(encode_pattern(front, sampler.stats)[:-1].astype(np.int64))
+    cases = [(["pants", "skirt 2 panels", ""], SampleConfig(max_panels=3, temperature=0.0), None),
+             (["pants"], SampleConfig(max_panels=3), None),
+             (["a skirt", "pants"], SampleConfig(max_panels=3, guidance=1.0), None),
+             (["pants", "pants"], SampleConfig(max_panels=3, min_panels=2), prefix)]
+    redraws = 0
+    for prompts, config, given in cases:
+        memory, guided = sampler.memory(prompts, config.guidance)
+        runs = []
+        for stepper in (None, step):
+            generator = torch.Generator().manual_seed(5)
+            runs.append(sample_tokens(sampler.model, memory, len(prompts), config=config, prefix=given,
+                                      generator=generator, guided=guided, stats=sampler.stats, stepper=stepper))
+        (a, la, ca), (b, lb, cb) = runs
+        assert torch.equal(a, b) and torch.equal(la, lb) and ca == cb
+        redraws += ca["panel_redraws"]
+        if given is not None:
+            assert torch.equal(b[:, :len(given)], given.expand(2, -1))
+    assert redraws > 0  # the redraw path (rewinding the cache) was exercised
+    assert len(step._shapes) == 2  # four shapes bound, the two most recent kept
+    assert step.span(0, 100) == 32 and step.span(31, 100) == 32 and step.span(32, 100) == 64 and step.span(99, 100) == 100
+    with pytest.raises(RuntimeError, match="bind"):
+        step(torch.zeros(1, 1, dtype=torch.long), sampler.model.new_cache(1, max_length=10))
+
+
+@pytest.mark.gpu
+def test_cuda_graphs_sample_what_the_eager_cuda_sampler_does(trained):
+    sampler = PatternSampler.from_dir(trained / "model", device="cuda", dtype="float32")
+    greedy = SampleConfig(temperature=0.0, max_panels=3)
+    a, _ = sampler.sample_tokens(["pants", "skirt 2 panels"], config=replace(greedy, cuda_graphs=False))
+    b, _ = sampler.sample_tokens(["pants", "skirt 2 panels"], config=greedy)
+    assert sampler._graphed is not None and sampler._graphed.captured >= 1
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
+
+
 def test_decision_mask_skips_forced_padding_and_what_follows_end():
     (_, pattern), = garment_patterns(1, ("skirt_2_panels",))
     features = pattern_features(pattern)

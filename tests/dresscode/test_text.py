@@ -343,3 +343,38 @@ def test_minilm_on_cuda_matches_cpu(minilm):
     assert out.states.device.type == "cuda" and out.pooled.device.type == "cuda"
     assert torch.allclose(out.pooled.cpu(), minilm.encode(CAPTIONS).pooled, atol=1e-4)
     assert gpu.to("cpu")._loaded is minilm._loaded
+
+
+# ------------------------------------------------------------------------------------------------
+# precomputed states (a machine without the weights package)
+
+
+def test_text_cache_serves_the_encoders_states_and_refuses_other_captions(tmp_path):
+    from pathlib import Path
+
+    from dresscode.text.cached import CachedTextEncoder, write_text_cache
+    from dresscode.texture.conditioning import make_conditioner
+    from dresscode.texture.maps import TextureError
+
+    path = write_text_cache(tmp_path / "prompts.safetensors", CAPTIONS[:3])
+    cached = CachedTextEncoder(path)
+    assert isinstance(cached, TextEncoder) and cached.dim == 384 and len(cached.captions) == 4  # + ""
+    asked = ["a knee-length skirt", "", "a long-sleeve t-shirt"]
+    want, got = make_text_encoder("minilm").encode(asked), cached.encode(asked)
+    assert torch.equal(got.mask, want.mask)
+    torch.testing.assert_close(got.states, want.states, atol=2e-3, rtol=1e-2)  # stored as float16
+    torch.testing.assert_close(got.pooled, want.pooled, atol=2e-3, rtol=1e-2)
+    with pytest.raises(TextEncoderError, match="prompts.safetensors.*a blue coat"):
+        cached.encode(["a blue coat"])
+    # the shipped model's encoder was an fp16 copy of the weights: the fingerprint matches, another does not
+    record = json.loads((Path(__file__).resolve().parents[2] / "models/sewinggpt-small/config.json")
+                        .read_text())["text_encoder"]
+    assert cached.matches(record) and not cached.matches({**record, "weights_fp16_sha256": "0" * 64})
+    assert not cached.matches({**record, "name": "clip"})
+    states, mask = make_conditioner("minilm", cache=path).encode(asked)  # the texture trainer's door
+    assert torch.equal(states, got.states) and torch.equal(mask, got.mask)
+    with pytest.raises(TextureError, match="no states"):
+        make_conditioner("minilm", cache=path).encode(["a blue coat"])
+    (tmp_path / "bad.safetensors").write_bytes(b"not a safetensors file")
+    with pytest.raises(TextEncoderError, match="bad.safetensors: not a text cache"):
+        CachedTextEncoder(tmp_path / "bad.safetensors")
