@@ -68,6 +68,7 @@ class TrainConfig:
     lr_unet: float = 4e-4                  # from scratch; the SD path uses 1e-4 (LoRA) or 1e-5 (full)
     kl_weight: float = 1e-6
     grad_weight: float = 0.5
+    spectrum_weight: float = 0.0           # VAE: weight of the spectrum L1 (fine weave periods; trainers.spectrum_l1)
     cfg_dropout: float = 0.1               # share of captions replaced by "" (classifier-free guidance)
     ema_decay: float = 0.999
     warmup: int = 100
@@ -181,7 +182,8 @@ def train_vae(session: Session, seconds: float, *, resume: bool) -> dict:
 
     def step(_):
         maps, _rows = pool.batch(train.batch_vae, gen)
-        return vae_loss(model, maps, kl_weight=train.kl_weight, grad_weight=train.grad_weight)
+        return vae_loss(model, maps, kl_weight=train.kl_weight, grad_weight=train.grad_weight,
+                        spectrum_weight=train.spectrum_weight)
 
     spec = LoopSpec("vae", {"vae": model.vae}, train.lr_vae, seconds, train.max_steps, train.warmup,
                     log_every=train.log_every, save_every_s=train.save_every_s)
@@ -355,6 +357,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--text-cache", default="", help="a --write-text-cache file (no text encoder needed)")
     p.add_argument("--eval-prompts", type=int, help="generated maps judged at the end (0 = none)")
     p.add_argument("--eval-guidance", default="", help="comma-separated guidance scales also judged at the end")
+    p.add_argument("--spectrum-weight", type=float, help="VAE: weight of the spectrum L1 loss (default 0)")
     p.add_argument("--batch-unet", type=int)
     p.add_argument("--write-text-cache", type=Path, metavar="FILE",
                    help="write the procedural vocabulary's MiniLM states to FILE and exit")
@@ -383,6 +386,8 @@ def main(argv: list[str] | None = None) -> int:
             options["eval_prompts"] = args.eval_prompts
         if args.eval_guidance:
             options["eval_guidance"] = tuple(float(g) for g in args.eval_guidance.split(","))
+        if args.spectrum_weight is not None:
+            options["spectrum_weight"] = args.spectrum_weight
         if args.batch_unet is not None:
             options["batch_unet"] = args.batch_unet
         if args.preset == "tiny":       # CPU-sized pools and batches

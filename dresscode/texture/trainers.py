@@ -47,8 +47,15 @@ def gradient_l1(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 # losses: each takes (model, batch, ...) and returns (loss, {name: float-able tensor})
 
 
+def spectrum_l1(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Mean L1 between the 2D spectra (orthonormal FFT) of two (B, C, H, W) images: every frequency's
+    error counts alike, so losing a weave's fine period costs as much as a colour shift (pixel L1 hardly
+    notices a blur: the fine detail holds little of the energy). The FFT is periodic, like the maps."""
+    return (torch.fft.rfft2(pred, norm="ortho") - torch.fft.rfft2(target, norm="ortho")).abs().mean()
+
+
 def vae_loss(model, maps: torch.Tensor, *, kl_weight: float = 1e-6, grad_weight: float = 0.5,
-             generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict]:
+             spectrum_weight: float = 0.0, generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict]:
     x = split_maps(maps)["diffuse"] * 2 - 1                                     # (B, 3, H, W) in [-1, 1]
     posterior = model.vae.encode(x).latent_dist
     z = posterior.mean + posterior.std * _randn(posterior.mean.shape, like=posterior.mean, generator=generator)
@@ -57,7 +64,11 @@ def vae_loss(model, maps: torch.Tensor, *, kl_weight: float = 1e-6, grad_weight:
     grad = gradient_l1(recon.float(), x)
     kl = posterior.kl().mean() / x[0].numel()                                   # per pixel, like the L1
     # LDM's weighting: summed reconstruction + kl_weight * summed KL, both divided here by the pixel count
-    return l1 + grad_weight * grad + kl_weight * kl, {"l1": l1, "grad": grad, "kl": kl}
+    loss, logs = l1 + grad_weight * grad + kl_weight * kl, {"l1": l1, "grad": grad, "kl": kl}
+    if spectrum_weight:
+        logs["spectrum"] = spectrum_l1(recon.float(), x)
+        loss = loss + spectrum_weight * logs["spectrum"]
+    return loss, logs
 
 
 def decoders_loss(model, maps: torch.Tensor, *, grad_weight: float = 0.5,

@@ -13,6 +13,8 @@
 # Each benchmark at most BENCH_LIMIT s; reports in $OUT/speed_PART.tar, rewritten after each.
 #   BENCH_LIMIT=150 bash infra/gpu/session_speed.sh sample
 #   BENCH_LIMIT=150 bash infra/gpu/session_speed.sh train TEXTURE_MINUTES
+#   bash infra/gpu/session_speed.sh texture TEXTURE_MINUTES      (the same without the training benchmark)
+# TEXTURE_STAGES (default decoders,unet) and TEXTURE_FLAGS pass on to train_texture.sh.
 set -uo pipefail
 PART=${1:?sample or train}; TEX=${2:-9}; LIMIT=${BENCH_LIMIT:-150}
 mkdir -p /root/site /root/carry/texcache /root/logs /root/stash /root/bench /root/models
@@ -31,6 +33,16 @@ if [ "$PART" = sample ]; then
   timeout "$LIMIT" python3 -m benchmarks.sample --model $M "${TC[@]}" --devices cuda --cuda-batch 256 512 --repeats 1 \
     --variants graphs,graphs-no-redraws --json /root/bench/sample_batched.json 2>&1 | grep -v '^Loading' | tail -6 \
     | cut -c1-700; save
+elif [ "$PART" = texture ]; then  # the train part without the training benchmark, when device time is short
+  python3 -m pip install -q --no-index --no-deps --no-compile --target /root/site .carry/gpu1/*.whl
+  gunzip -c .carry/texcache/captions.safetensors.gz > /root/carry/texcache/captions.safetensors
+  cd /root/repo
+  timeout 90 python3 -m benchmarks.texture --model /root/models/texture-small --devices cuda \
+    --text-cache /root/carry/texcache/captions.safetensors --json /root/bench/texture_shipped.json 2>&1 | tail -4; save
+  TEXTURE_FROM=/root/models/texture-small TEXTURE_FLAGS="--eval-guidance 2,7.5 ${TEXTURE_FLAGS:-}" \
+    setsid nohup bash infra/gpu/train_texture.sh "$TEX" > /root/logs/texture.log 2>&1 < /dev/null &
+  echo done > /root/logs/sewinggpt.done
+  sleep 25; tail -3 /root/logs/texture.log | cut -c1-300; save
 else
   python3 -m pip install -q --no-index --no-deps --no-compile --target /root/site .carry/gpu1/*.whl
   gunzip -c .carry/texcache/captions.safetensors.gz > /root/carry/texcache/captions.safetensors

@@ -29,6 +29,7 @@ from dresscode.texture.trainers import (
     decoders_loss,
     diffusion_loss,
     run_loop,
+    spectrum_l1,
     vae_loss,
 )
 
@@ -137,6 +138,23 @@ def test_two_steps_of_each_trainer_lower_its_loss_and_checkpoint(tmp_path, tiny_
         for k in modules:
             torch.testing.assert_close(restored[k].state_dict(), modules[k].state_dict())
     assert saved[-1] == ["unet"]
+
+
+def test_spectrum_loss_sees_a_lost_weave_more_than_a_colour_shift(tiny_model):
+    """Per unit of pixel L1, a blur that removes fine detail costs the spectrum term far more than a
+    colour offset does (one DC coefficient); the VAE loss adds the term only when weighted."""
+    g = torch.Generator().manual_seed(0)
+    x = torch.rand(1, 3, 64, 64, generator=g)  # fine-grained, all frequencies
+    blurred = torch.nn.functional.avg_pool2d(torch.nn.functional.pad(x, (1, 1, 1, 1), mode="circular"), 3, 1)
+    shifted = x + 0.1
+    per_l1 = [float(spectrum_l1(y, x) / (y - x).abs().mean()) for y in (blurred, shifted)]
+    assert per_l1[0] > 10 * per_l1[1]
+    maps = torch.rand(2, 8, 32, 32)
+    torch.manual_seed(0)
+    plain, logs = vae_loss(tiny_model, maps)
+    torch.manual_seed(0)
+    weighted, logs_w = vae_loss(tiny_model, maps, spectrum_weight=2.0)
+    assert "spectrum" not in logs and torch.isclose(weighted, plain + 2.0 * logs_w["spectrum"])
 
 
 def test_checkpoint_round_trip(tmp_path, tiny_model):
