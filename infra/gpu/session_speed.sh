@@ -4,8 +4,8 @@
 #
 #   sample: carries .carry/models (the shipped weights, moved there by aside.sh) and .carry/prompts (the sampling
 #           benchmark's prompt states, `python -m benchmarks.sample --write-text-cache .carry/prompts/prompts.safetensors`).
-#           SewingGPT sampling with CUDA graphs against the eager cached sampler (batch 1 and 64), then the graphs
-#           batched (256, 512).
+#           SewingGPT sampling with CUDA graphs against the eager cached sampler at batch 1, the graphs at 64
+#           and 256, the eager sampler at 64.
 #   train:  carries .carry/gpu1 (diffusers) and .carry/texcache. Training throughput and MFU (the paper preset eager
 #           and compiled with its costliest kernels; batch 128; the small preset), the shipped texture model's
 #           512 x 512 set; then starts the texture U-Net (warm start from the shipped weights) detached for
@@ -27,11 +27,15 @@ if [ "$PART" = sample ]; then
   rm -rf /root/repo && mkdir /root/repo && cp -r dresscode benchmarks infra /root/repo/ && cd /root/repo
   nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee /root/bench/card.txt; busy
   M=/root/models/sewinggpt-small; TC=(--text-cache /root/carry/prompts.safetensors)
-  timeout $((LIMIT + 60)) python3 -m benchmarks.sample --model $M "${TC[@]}" --devices cuda --cuda-batch 1 64 \
-    --repeats 2 --variants graphs,graphs-no-redraws,cache --json /root/bench/sample_graphs.json 2>&1 \
-    | grep -v '^Loading' | tail -9 | cut -c1-700; save
-  timeout "$LIMIT" python3 -m benchmarks.sample --model $M "${TC[@]}" --devices cuda --cuda-batch 256 512 --repeats 1 \
-    --variants graphs,graphs-no-redraws --json /root/bench/sample_batched.json 2>&1 | grep -v '^Loading' | tail -6 \
+  # batch 1 first (the graphs against the eager cached sampler), then the graphs batched, then eager at 64
+  timeout "$LIMIT" python3 -m benchmarks.sample --model $M "${TC[@]}" --devices cuda --cuda-batch 1 --repeats 2 \
+    --variants graphs,graphs-no-redraws,cache,no-redraws --json /root/bench/sample_b1.json 2>&1 | grep -v '^Loading' \
+    | tail -4 | cut -c1-700; save
+  timeout "$LIMIT" python3 -m benchmarks.sample --model $M "${TC[@]}" --devices cuda --cuda-batch 64 256 --repeats 1 \
+    --variants graphs,graphs-no-redraws --json /root/bench/sample_batched.json 2>&1 | grep -v '^Loading' | tail -4 \
+    | cut -c1-700; save
+  timeout "$LIMIT" python3 -m benchmarks.sample --model $M "${TC[@]}" --devices cuda --cuda-batch 64 --repeats 1 \
+    --variants cache --json /root/bench/sample_eager64.json 2>&1 | grep -v '^Loading' | tail -2 \
     | cut -c1-700; save
 elif [ "$PART" = texture ]; then  # the train part without the training benchmark, when device time is short
   python3 -m pip install -q --no-index --no-deps --no-compile --target /root/site .carry/gpu1/*.whl
