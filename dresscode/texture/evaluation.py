@@ -41,6 +41,21 @@ def reconstruction_metrics(model, pool, *, count: int = 64, batch_size: int = 16
             "roughness_mae": float(np.mean(rough)), "count": len(psnr)}
 
 
+@torch.no_grad()
+def judged_reconstructions(model, judge, pool, *, count: int = 128, batch_size: int = 16) -> dict[str, float]:
+    """The judge on the VAE's reconstructions of held-out materials: the most a U-Net generating in this
+    latent space can score (a VAE that blurs the weave away caps family accuracy, whatever the U-Net does)."""
+    from dresscode.evaluate.texture_metrics import prompt_adherence
+
+    maps = []
+    n = min(count, len(pool))
+    for start in range(0, n, batch_size):
+        parts = split_maps(pool.maps[start:start + batch_size].float().to(model.device))
+        out = model.decode(model.encode(parts["diffuse"]))["diffuse"].clamp(0, 1)
+        maps += [m.permute(1, 2, 0).cpu().numpy() for m in out]
+    return prompt_adherence(judge, maps, pool.families[:n], pool.colours[:n])
+
+
 def _seams(materials) -> dict:
     from dresscode.evaluate.texture_metrics import material_seam_ratios, summarise
 
@@ -85,6 +100,7 @@ def evaluate_model(model, conditioner, judge, pool, *, prompts: int = 42, size: 
         adherence = prompt_adherence(judge, [m.diffuse for m in generated], [pool.families[i] for i in rows],
                                      [pool.colours[i] for i in rows])
         metrics["adherence"] = {"generated": adherence, "judge_on_real_held_out": judge_accuracy(judge, pool),
+                                "judge_on_vae_reconstructions": judged_reconstructions(model, judge, pool),
                                 "guidance": model.config.guidance}
         sweep = {}
         for g in guidances:

@@ -2,6 +2,7 @@
 
     python -m dresscode.texture.train --preset small --out runs/texture --minutes 5 --device cuda
     python -m dresscode.texture.train --preset small --out runs/texture --minutes 3 --device cuda --resume
+    python -m dresscode.texture.train --out runs/texture --evaluate --eval-guidance 2,7.5 --eval-prompts 28
     python -m dresscode.texture.train --base /models/sd15 --lora-rank 8 --out runs/sd --minutes 30
     python -m dresscode.texture.train --write-text-cache captions.safetensors   # for a machine without MiniLM
 
@@ -356,6 +357,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--source", default="procedural", help="'procedural' or an ingested material dataset folder")
     p.add_argument("--text-cache", default="", help="a --write-text-cache file (no text encoder needed)")
     p.add_argument("--eval-prompts", type=int, help="generated maps judged at the end (0 = none)")
+    p.add_argument("--evaluate", action="store_true", help="only evaluate the model saved in --out (metrics.json, "
+                   "samples.png, model card), e.g. with --eval-guidance")
     p.add_argument("--eval-guidance", default="", help="comma-separated guidance scales also judged at the end")
     p.add_argument("--spectrum-weight", type=float, help="VAE: weight of the spectrum L1 loss (default 0)")
     p.add_argument("--batch-unet", type=int)
@@ -394,6 +397,10 @@ def main(argv: list[str] | None = None) -> int:
             options = {"pool_size": 64, "judge_pool_size": 64, "eval_pool_size": 16, "batch_vae": 8,
                        "batch_decoders": 8, "batch_unet": 16, "batch_judge": 16, "eval_size": 32,
                        "eval_prompts": 4, "log_every": 10, "warmup": 10, **options}
+        if args.evaluate:
+            metrics = evaluate_saved(args.out, TrainConfig(**options))
+            print(json.dumps(metrics.get("adherence", {}), indent=1))
+            return 0
         summary = train(args.out, TrainConfig(**options), resume=args.resume)
     except TextureError as err:
         print(f"texture training: error: {err}", file=sys.stderr)

@@ -203,12 +203,18 @@ def test_train_end_to_end_then_resume_one_stage(tmp_path):
     metrics = json.loads((run / "metrics.json").read_text())
     assert {"reconstruction", "tileability", "adherence", "generation"} <= set(metrics)
     assert metrics["tileability"]["untiled_photo_crops"]["median"] > 1.5
+    ceiling = metrics["adherence"]["judge_on_vae_reconstructions"]  # what the latent space leaves to find
+    assert ceiling["count"] > 0 and 0.0 <= ceiling["family_accuracy"] <= 1.0
     model = TextureModel.load(run)
     assert model.trained["unet"]["steps"] == 2 and model.scaling_factor != 1.0
     with pytest.raises(Exception, match="already holds"):
         setup(run, TrainConfig(**TINY))
     again = train(run, TrainConfig(**{**TINY, "stages": ("unet",), "eval_prompts": 0}, max_steps=2), resume=True)
     assert again["unet"]["steps"] == 4                                 # continued from its train state
+    from dresscode.texture.train import main
+
+    assert main(["--out", str(run), "--preset", "tiny", "--evaluate", "--eval-guidance", "1.5"]) == 0  # evaluation alone
+    assert set(json.loads((run / "metrics.json").read_text())["adherence"]["by_guidance"]) == {"1.5"}
     card = (run / "model_card.md").read_text()
     assert "| unet |" in card and "Metrics" in card
 
