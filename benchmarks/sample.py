@@ -15,7 +15,7 @@ With ``--model`` and ``--verified K``, also the whole generation of one pattern 
 validation, the attribute reader) drawn alone and as the best of K verified candidates (one batch).
 
     python -m benchmarks.sample [--model RUN/model] [--batch 16] [--panels 3] [--threads 2] [--json out.json]
-    python -m benchmarks.sample --model models/sewinggpt-small --cuda-batch 64 256 512 [--text-cache FILE]
+    python -m benchmarks.sample --model models/sewinggpt-small --devices cuda --cuda-batch 1 64 256 [--text-cache FILE]
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 from types import SimpleNamespace
+from typing import NamedTuple
 
 import torch
 
@@ -38,14 +39,21 @@ PROMPTS = ["a t-shirt, short sleeves, hip length", "a knee-length skirt, a-line"
            "a sleeveless dress, midi length, v-neck"]
 
 
-# --variants name -> (row label, SampleConfig change, CUDA graphs), in the order timed; "no-cache" is the
-# baseline of the ratios; the graph variants run on CUDA only (and are compared token for token with "cache")
-VARIANTS = {"graphs": ("kv-cache, CUDA graphs", {}, True),
-            "graphs-no-redraws": ("kv-cache, CUDA graphs, no panel redraws", {"panel_redraws": 0}, True),
-            "cache": ("kv-cache", {}, False),
-            "no-redraws": ("kv-cache, no panel redraws", {"panel_redraws": 0}, False),
-            "no-fast-forward": ("kv-cache, no fast-forward", {"fast_forward": False}, False),
-            "no-cache": ("no cache (baseline)", {"use_cache": False}, False)}
+class Variant(NamedTuple):
+    label: str                 # the row's name
+    change: dict               # SampleConfig fields changed
+    graphs: bool = False       # one-token steps replayed from CUDA graphs (CUDA only)
+    twin: str | None = None    # the eager variant whose tokens at the same seeds this one's are compared with
+
+
+# --variants name -> Variant, in the order timed; "no-cache" is the baseline of the ratios
+VARIANTS = {"graphs": Variant("kv-cache, CUDA graphs", {}, True, "cache"),
+            "graphs-no-redraws": Variant("kv-cache, CUDA graphs, no panel redraws", {"panel_redraws": 0}, True,
+                                         "no-redraws"),
+            "cache": Variant("kv-cache", {}),
+            "no-redraws": Variant("kv-cache, no panel redraws", {"panel_redraws": 0}),
+            "no-fast-forward": Variant("kv-cache, no fast-forward", {"fast_forward": False}),
+            "no-cache": Variant("no cache (baseline)", {"use_cache": False})}
 BATCH1_ONLY = ("no-redraws", "no-fast-forward")  # variants timed at batch 1 only
 
 
@@ -111,18 +119,19 @@ def run_device(args, device: torch.device) -> list[dict]:
 
     model, make_memory, base, stats, cap = build(args, device)
     batches = [1, args.batch] if device.type == "cpu" else list(args.cuda_batch)
-    variants = [(key, label, replace(base, **change), graphs) for key, (label, change, graphs) in VARIANTS.items()
-                if key in args.variants and (device.type == "cuda" or not graphs)]
-    stepper = GraphedStep(model) if device.type == "cuda" and any(v[3] for v in variants) else None
+    variants = [(key, v, replace(base, **v.change)) for key, v in VARIANTS.items()
+                if key in args.variants and (device.type == "cuda" or not v.graphs)]
+    stepper = GraphedStep(model) if device.type == "cuda" and any(v.graphs for _, v, _ in variants) else None
     rows = []
     memory1, guided = make_memory(1)
     timed(model, memory1, guided, 1, replace(base, max_panels=1), 0, device, stats, cap)  # warm-up (allocator, kernels)
     for batch in batches:
         memory, guided = make_memory(batch)
         base_time, results, drawn = None, [], {}  # drawn: (variant key, seed) -> tokens
-        for key, label, config, graphs in variants:
+        for key, variant, config in variants:
             if batch > 1 and key in BATCH1_ONLY:
                 continue
+            label, graphs = variant.label, variant.graphs
             step = stepper if graphs else None
             captured, first = (step.captured if step else 0), None
             seconds = []
@@ -151,8 +160,8 @@ def run_device(args, device: torch.device) -> list[dict]:
             if key == "no-cache":
                 base_time = s
         for key, label, s, counters, lengths, extra in results:
-            eager = "cache" if key == "graphs" else "no-redraws" if key == "graphs-no-redraws" else None
-            same = [same_share(t, drawn[eager, r]) for (k, r), t in drawn.items() if k == key and (eager, r) in drawn]
+            twin = VARIANTS[key].twin
+            same = [same_share(t, drawn[twin, r]) for (k, r), t in drawn.items() if k == key and (twin, r) in drawn]
             if same:  # the same seeds drawn by the eager sampler: rows identical token for token
                 extra["same_tokens_as_eager"] = round(sum(same) / len(same), 3)
             row = {"device": device_label(device, args.threads), "batch": batch, "variant": label,
@@ -229,8 +238,8 @@ def main(argv=None) -> int:
                    f"timed, of {','.join(VARIANTS)} (default all; without no-cache the rows have no ratio)")
     p.add_argument("--text-cache", type=Path, help="with --model: the prompts' token states from this file "
                    "(--write-text-cache) instead of the text encoder (a machine without its weights)")
-    p.add_argument("--write-text-cache", type=Path, metavar="FILE", help="write the prompts' token states "
-                   "(the model's text encoder, here) to FILE and stop")
+    p.add_argument("--write-text-cache", type=Path, metavar="FILE", help="write the prompts' MiniLM token states "
+                   "to FILE and stop (for --text-cache on another machine)")
     p.add_argument("--json", type=Path)
     args = p.parse_args(argv)
     if args.write_text_cache:
