@@ -22,6 +22,21 @@ export PYTHONPATH=/root/site:/root/repo PYTHONUNBUFFERED=1 HF_HUB_OFFLINE=1 TRAN
 save() { cp /root/logs/*.log /root/bench/ 2>/dev/null; tar -C /root/bench -cf "$OUT/speed_$PART.tar" .; }
 busy() { { nvidia-smi --query-compute-apps=pid,process_name,used_memory --format=csv
            ps -eo pid,etime,pcpu,args --sort=-pcpu | head -8; } > "/root/bench/busy_$PART.txt" 2>&1; }
+texture_prep() {  # diffusers for the texture model, its caption states; into the code copied by the sample part
+  python3 -m pip install -q --no-index --no-deps --no-compile --target /root/site .carry/gpu1/*.whl
+  gunzip -c .carry/texcache/captions.safetensors.gz > /root/carry/texcache/captions.safetensors
+  cd /root/repo
+}
+texture_bench() {
+  timeout 90 python3 -m benchmarks.texture --model /root/models/texture-small --devices cuda \
+    --text-cache /root/carry/texcache/captions.safetensors --json /root/bench/texture_shipped.json 2>&1 | tail -4; save
+}
+texture_start() {  # warm start from the shipped weights, detached; TEXTURE_STAGES / TEXTURE_FLAGS pass on
+  TEXTURE_FROM=/root/models/texture-small TEXTURE_FLAGS="--eval-guidance $1 ${TEXTURE_FLAGS:-}" \
+    setsid nohup bash infra/gpu/train_texture.sh "$TEX" > /root/logs/texture.log 2>&1 < /dev/null &
+  echo done > /root/logs/sewinggpt.done  # nothing to train there this time (session_wait.sh waits for both)
+  sleep 25; tail -3 /root/logs/texture.log | cut -c1-300; save
+}
 if [ "$PART" = sample ]; then
   cp -r .carry/models/. /root/models/ && cp .carry/prompts/prompts.safetensors /root/carry/
   rm -rf /root/repo && mkdir /root/repo && cp -r dresscode benchmarks infra /root/repo/ && cd /root/repo
@@ -38,28 +53,13 @@ if [ "$PART" = sample ]; then
     --variants cache --json /root/bench/sample_eager64.json 2>&1 | grep -v '^Loading' | tail -2 \
     | cut -c1-700; save
 elif [ "$PART" = texture ]; then  # the train part without the training benchmark, when device time is short
-  python3 -m pip install -q --no-index --no-deps --no-compile --target /root/site .carry/gpu1/*.whl
-  gunzip -c .carry/texcache/captions.safetensors.gz > /root/carry/texcache/captions.safetensors
-  cd /root/repo
-  timeout 90 python3 -m benchmarks.texture --model /root/models/texture-small --devices cuda \
-    --text-cache /root/carry/texcache/captions.safetensors --json /root/bench/texture_shipped.json 2>&1 | tail -4; save
-  TEXTURE_FROM=/root/models/texture-small TEXTURE_FLAGS="--eval-guidance 2,7.5 ${TEXTURE_FLAGS:-}" \
-    setsid nohup bash infra/gpu/train_texture.sh "$TEX" > /root/logs/texture.log 2>&1 < /dev/null &
-  echo done > /root/logs/sewinggpt.done
-  sleep 25; tail -3 /root/logs/texture.log | cut -c1-300; save
+  texture_prep; texture_bench; texture_start 2,7.5
 else
-  python3 -m pip install -q --no-index --no-deps --no-compile --target /root/site .carry/gpu1/*.whl
-  gunzip -c .carry/texcache/captions.safetensors.gz > /root/carry/texcache/captions.safetensors
-  cd /root/repo; busy
+  texture_prep; busy
   timeout $((LIMIT + 60)) python3 -m benchmarks.train --preset paper --batch 64 --steps 8 --compile --profile 12 \
     --json /root/bench/train_paper.json 2>&1 | tail -3 | cut -c1-900; save
   timeout 100 python3 -m benchmarks.train --preset paper small --batch 128 --steps 8 --json /root/bench/train_b128.json \
     2>&1 | tail -2 | cut -c1-400; save
-  timeout 90 python3 -m benchmarks.texture --model /root/models/texture-small --devices cuda \
-    --text-cache /root/carry/texcache/captions.safetensors --json /root/bench/texture_shipped.json 2>&1 | tail -4; save
-  TEXTURE_FROM=/root/models/texture-small TEXTURE_FLAGS="--eval-guidance 2,7.5,10 ${TEXTURE_FLAGS:-}" \
-    setsid nohup bash infra/gpu/train_texture.sh "$TEX" > /root/logs/texture.log 2>&1 < /dev/null &
-  echo done > /root/logs/sewinggpt.done  # nothing to train there this time (session_wait.sh waits for both)
-  sleep 20; tail -3 /root/logs/texture.log | cut -c1-300; save
+  texture_bench; texture_start 2,7.5,10
 fi
 ls -la "$OUT"
