@@ -87,11 +87,17 @@ def test_presets_sizes():
     assert 2 * small.param_count() <= 16_000_000  # the shipped file in fp16/bf16 stays under 16 MB
 
 
-def test_kv_cache_matches_the_full_forward():
+def tiny_decoder():
+    """A random tiny model, 30 tokens for two rows and their captions (the second caption longer)."""
     torch.manual_seed(0)
     model = SewingGPT(preset("tiny", text_dim=8)).eval()
     idx = torch.randint(0, F.VOCAB_SIZE, (2, 30))
     states, mask = torch.randn(2, 5, 8), torch.tensor([[1, 1, 1, 0, 0], [1, 1, 1, 1, 1]], dtype=torch.bool)
+    return model, idx, states, mask
+
+
+def test_kv_cache_matches_the_full_forward():
+    model, idx, states, mask = tiny_decoder()
     with torch.no_grad():
         full = model(idx, states, mask)                                  # (2, 30, V)
         memory = model.prepare(states, mask)
@@ -105,10 +111,7 @@ def test_kv_cache_matches_the_full_forward():
 
 def test_fixed_shape_step_matches_the_dynamic_cache():
     """decode_step (the position a device tensor, a fixed span of the cache) = decode of one token."""
-    torch.manual_seed(0)
-    model = SewingGPT(preset("tiny", text_dim=8)).eval()
-    idx = torch.randint(0, F.VOCAB_SIZE, (2, 30))
-    states, mask = torch.randn(2, 5, 8), torch.tensor([[1, 1, 1, 0, 0], [1, 1, 1, 1, 1]], dtype=torch.bool)
+    model, idx, states, mask = tiny_decoder()
     with torch.no_grad():
         memory = model.prepare(states, mask)
         dynamic, fixed = model.new_cache(2, max_length=40), model.new_cache(2, max_length=40)
