@@ -39,6 +39,7 @@ import torch
 from dresscode.errors import DressCodeError
 from dresscode.sewinggpt.model import SewingGPT, SewingGPTConfig
 from dresscode.tokens.format import TOKEN_FORMAT_VERSION
+from dresscode.text.encoders import weights_fingerprint  # noqa: F401  (recorded with a carried MiniLM copy)
 from dresscode.tokens.stats import NormStats
 
 CHECKPOINT_FORMAT = "dresscode-sewinggpt/1"
@@ -300,20 +301,6 @@ def text_encoder_record(encoder) -> dict[str, Any]:
     if config.get("name") == "minilm" and config.get("path"):
         config["weights_fp16_sha256"] = weights_fingerprint(config["path"])
     return config
-
-
-def weights_fingerprint(folder: str | os.PathLike) -> str:
-    """sha256 over a model folder's tensors rounded to fp16, by name: the same for weights and their fp16 copy."""
-    from safetensors.torch import load_file
-
-    digest = hashlib.sha256()
-    for file in sorted(Path(folder).glob("*.safetensors")):
-        tensors = load_file(str(file))
-        for name in sorted(tensors):
-            digest.update(name.encode())
-            # every tensor as fp16, integer buffers (position ids) too: a copy converted wholesale matches
-            digest.update(tensors[name].to(torch.float16).contiguous().numpy().tobytes())
-    return digest.hexdigest()
 
 
 def _packaged_if_same(config: dict) -> dict:

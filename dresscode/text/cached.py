@@ -98,8 +98,8 @@ def write_text_cache(path: str | Path, captions: Sequence[str], *, encoder: str 
     out = text.encode(captions, batch_size=batch_size)
     config = dict(text.config())
     if config.get("name") == "minilm":  # the fingerprint a carried fp16 copy of the weights shares
-        from dresscode.sewinggpt.checkpoint import weights_fingerprint
         from dresscode.text import minilm_weights_path
+        from dresscode.text.encoders import weights_fingerprint
 
         config.setdefault("weights_fp16_sha256", weights_fingerprint(config.get("path") or minilm_weights_path()))
     meta = {"captions": json.dumps(captions), "encoder": json.dumps(config)}

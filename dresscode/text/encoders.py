@@ -176,6 +176,20 @@ def weights_sha256(path: Path) -> str:
     return _HASHES[key]
 
 
+def weights_fingerprint(folder: str | Path) -> str:
+    """sha256 over a model folder's tensors rounded to fp16, by name: the same for weights and their fp16 copy."""
+    from safetensors.torch import load_file
+
+    digest = hashlib.sha256()
+    for file in sorted(Path(folder).glob("*.safetensors")):
+        tensors = load_file(str(file))
+        for name in sorted(tensors):
+            digest.update(name.encode())
+            # every tensor as fp16, integer buffers (position ids) too: a copy converted wholesale matches
+            digest.update(tensors[name].to(torch.float16).contiguous().numpy().tobytes())
+    return digest.hexdigest()
+
+
 def check_texts(texts: Sequence[str]) -> list[str]:
     if isinstance(texts, str):
         raise TextEncoderError("encode takes a list of strings, got one str (wrap it: [text])")

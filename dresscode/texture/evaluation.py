@@ -25,13 +25,17 @@ import torch
 from dresscode.texture.data import split_maps
 
 
+def _reconstructions(model, pool, count: int, batch_size: int):
+    """(the pool's maps split into parts, the VAE's encode-decode of their diffuse) per batch of the first ``count``."""
+    for start in range(0, min(count, len(pool)), batch_size):
+        parts = split_maps(pool.maps[start:start + batch_size].float().to(model.device))
+        yield parts, model.decode(model.encode(parts["diffuse"]))
+
+
 @torch.no_grad()
 def reconstruction_metrics(model, pool, *, count: int = 64, batch_size: int = 16) -> dict[str, float]:
     psnr, angle, rough = [], [], []
-    for start in range(0, min(count, len(pool)), batch_size):
-        maps = pool.maps[start:start + batch_size].float().to(model.device)
-        parts = split_maps(maps)
-        out = model.decode(model.encode(parts["diffuse"]))
+    for parts, out in _reconstructions(model, pool, count, batch_size):
         mse = ((out["diffuse"] - parts["diffuse"]) ** 2).mean(dim=(1, 2, 3))
         psnr += (-10 * torch.log10(mse.clamp(min=1e-10))).tolist()
         cos = (out["normal"] * parts["normal"]).sum(1).clamp(-1, 1)
@@ -47,13 +51,9 @@ def judged_reconstructions(model, judge, pool, *, count: int = 128, batch_size: 
     latent space can score (a VAE that blurs the weave away caps family accuracy, whatever the U-Net does)."""
     from dresscode.evaluate.texture_metrics import prompt_adherence
 
-    maps = []
-    n = min(count, len(pool))
-    for start in range(0, n, batch_size):
-        parts = split_maps(pool.maps[start:start + batch_size].float().to(model.device))
-        out = model.decode(model.encode(parts["diffuse"]))["diffuse"].clamp(0, 1)
-        maps += [m.permute(1, 2, 0).cpu().numpy() for m in out]
-    return prompt_adherence(judge, maps, pool.families[:n], pool.colours[:n])
+    maps = [m.permute(1, 2, 0).cpu().numpy() for _, out in _reconstructions(model, pool, count, batch_size)
+            for m in out["diffuse"].clamp(0, 1)]
+    return prompt_adherence(judge, maps, pool.families[:len(maps)], pool.colours[:len(maps)])
 
 
 def _seams(materials) -> dict:
@@ -97,16 +97,15 @@ def evaluate_model(model, conditioner, judge, pool, *, prompts: int = 42, size: 
     metrics["tileability"]["zero_padded_same_model"] = _seams(flat)
     metrics["tileability"]["untiled_photo_crops"] = untiled_baseline(size, 32, seed=seed)
     if judge is not None:
-        adherence = prompt_adherence(judge, [m.diffuse for m in generated], [pool.families[i] for i in rows],
-                                     [pool.colours[i] for i in rows])
-        metrics["adherence"] = {"generated": adherence, "judge_on_real_held_out": judge_accuracy(judge, pool),
+        def judged(materials):
+            return prompt_adherence(judge, [m.diffuse for m in materials], [pool.families[i] for i in rows],
+                                    [pool.colours[i] for i in rows])
+
+        metrics["adherence"] = {"generated": judged(generated), "judge_on_real_held_out": judge_accuracy(judge, pool),
                                 "judge_on_vae_reconstructions": judged_reconstructions(model, judge, pool),
                                 "guidance": model.config.guidance}
-        sweep = {}
-        for g in guidances:
-            maps = generate(model, conditioner, captions, size=size, steps=steps, seed=seed, batch_size=8, guidance=g)
-            sweep[str(g)] = prompt_adherence(judge, [m.diffuse for m in maps], [pool.families[i] for i in rows],
-                                             [pool.colours[i] for i in rows])
+        sweep = {str(g): judged(generate(model, conditioner, captions, size=size, steps=steps, seed=seed,
+                                         batch_size=8, guidance=g)) for g in guidances}
         if sweep:
             metrics["adherence"]["by_guidance"] = sweep
     return metrics, generated
