@@ -61,6 +61,8 @@ class TrainConfig:
     workers: int = 0                       # processes generating the pools, 0 = every core
     source: str = "procedural"             # or an ingested material dataset folder
     batch_vae: int = 32
+    crop_vae: int = 0                      # VAE: random windows of this many px (0 = whole tiles); the VAE is fully
+                                           # convolutional, and a 128 px window costs an eighth of a 256 px tile
     batch_decoders: int = 32
     batch_unet: int = 128
     batch_judge: int = 64
@@ -182,7 +184,7 @@ def train_vae(session: Session, seconds: float, *, resume: bool) -> dict:
     model.vae.requires_grad_(True)
 
     def step(_):
-        maps, _rows = pool.batch(train.batch_vae, gen)
+        maps, _rows = pool.batch(train.batch_vae, gen, crop=train.crop_vae or None)
         return vae_loss(model, maps, kl_weight=train.kl_weight, grad_weight=train.grad_weight,
                         spectrum_weight=train.spectrum_weight)
 
@@ -341,6 +343,16 @@ def stage_seconds(train_config: TrainConfig) -> dict[str, float]:
 # command line
 
 
+def parse_shares(text: str) -> tuple[float, float, float, float]:
+    try:
+        shares = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        shares = ()
+    if len(shares) != len(STAGES) or min(shares) < 0 or not sum(shares):
+        raise TextureError(f"--shares {text!r}: give {len(STAGES)} non-negative numbers ({','.join(STAGES)})")
+    return shares
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m dresscode.texture.train", description=__doc__.splitlines()[0])
     p.add_argument("--out", type=Path, help="run folder: the model, train_state/, metrics, model card")
@@ -362,6 +374,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-guidance", default="", help="comma-separated guidance scales also judged at the end")
     p.add_argument("--spectrum-weight", type=float, help="VAE: weight of the spectrum L1 loss (default 0)")
     p.add_argument("--batch-unet", type=int)
+    p.add_argument("--batch-vae", type=int)
+    p.add_argument("--crop-vae", type=int, help="VAE: train on random windows of this many px (default: whole tiles)")
+    p.add_argument("--shares", help="comma-separated shares of --minutes for vae,decoders,unet,judge "
+                   f"(default {','.join(str(x) for x in TrainConfig.shares)})")
     p.add_argument("--write-text-cache", type=Path, metavar="FILE",
                    help="write the procedural vocabulary's MiniLM states to FILE and exit")
     return p
@@ -391,8 +407,11 @@ def main(argv: list[str] | None = None) -> int:
             options["eval_guidance"] = tuple(float(g) for g in args.eval_guidance.split(","))
         if args.spectrum_weight is not None:
             options["spectrum_weight"] = args.spectrum_weight
-        if args.batch_unet is not None:
-            options["batch_unet"] = args.batch_unet
+        for name in ("batch_unet", "batch_vae", "crop_vae"):
+            if getattr(args, name) is not None:
+                options[name] = getattr(args, name)
+        if args.shares:
+            options["shares"] = parse_shares(args.shares)
         if args.preset == "tiny":       # CPU-sized pools and batches
             options = {"pool_size": 64, "judge_pool_size": 64, "eval_pool_size": 16, "batch_vae": 8,
                        "batch_decoders": 8, "batch_unet": 16, "batch_judge": 16, "eval_size": 32,

@@ -1,19 +1,24 @@
 #!/usr/bin/env bash
-# GPU session for the speed aims, then a longer texture run (no SewingGPT training), in two calls of at most
-# 10 minutes; the card is idle while they time. Then stash.sh .carry/warpA, session_drape.sh, session_end.sh.
+# GPU session for the speed aims and a longer texture run (no SewingGPT training). Each part is one call of at
+# most 10 minutes that stands alone (it copies the code and the carried models itself), so a machine that goes
+# back between calls loses nothing; the card is idle while they time.
 #
-#   sample: carries .carry/models (the shipped weights, moved there by aside.sh) and .carry/prompts (the sampling
-#           benchmark's prompt states, `python -m benchmarks.sample --write-text-cache .carry/prompts/prompts.safetensors`).
-#           SewingGPT sampling with CUDA graphs against the eager cached sampler at batch 1, the graphs at 64
-#           and 256, the eager sampler at 64.
-#   train:  carries .carry/gpu1 (diffusers) and .carry/texcache. Training throughput and MFU (the paper preset eager
-#           and compiled with its costliest kernels; batch 128; the small preset), the shipped texture model's
-#           512 x 512 set; then starts the texture U-Net (warm start from the shipped weights) detached for
-#           TEXTURE_MINUTES, judged at the end at several guidance scales.
+#   sample:  carries .carry/models (the shipped weights, moved there by aside.sh) and .carry/prompts (the sampling
+#            benchmark's prompt states, `python -m benchmarks.sample --write-text-cache .carry/prompts/prompts.safetensors`).
+#            SewingGPT sampling with CUDA graphs against the eager cached sampler at batch 1, the graphs at 64
+#            and 256, the eager sampler at 64; then training throughput and MFU of the paper preset, compiled,
+#            with its costliest kernels (SAMPLE_MFU=0 leaves it out).
+#   texture: carries .carry/models, .carry/gpu1 (diffusers) and .carry/texcache. The shipped texture model's
+#            512 x 512 set; the texture model warm-started from it for TEXTURE_MINUTES in the foreground,
+#            judged at guidance 2, 4 (its config) and 7.5; packed into $OUT (texture_unet.tar, texture_rest.tar);
+#            the new model's 512 x 512 set.
+#   train:   carries .carry/gpu1 and .carry/texcache, after `sample` on the same machine: the training
+#            benchmark at batch 128 and the small preset too, then the texture run detached (session_end.sh
+#            waits for it and packs it).
 # Each benchmark at most BENCH_LIMIT s; reports in $OUT/speed_PART.tar, rewritten after each.
-#   BENCH_LIMIT=150 bash infra/gpu/session_speed.sh sample
+#   BENCH_LIMIT=100 bash infra/gpu/session_speed.sh sample
+#   BENCH_LIMIT=60 bash infra/gpu/session_speed.sh texture TEXTURE_MINUTES
 #   BENCH_LIMIT=150 bash infra/gpu/session_speed.sh train TEXTURE_MINUTES
-#   bash infra/gpu/session_speed.sh texture TEXTURE_MINUTES      (the same without the training benchmark)
 # TEXTURE_STAGES (default decoders,unet) and TEXTURE_FLAGS pass on to train_texture.sh.
 set -uo pipefail
 PART=${1:?sample or train}; TEX=${2:-9}; LIMIT=${BENCH_LIMIT:-150}
@@ -22,10 +27,19 @@ export PYTHONPATH=/root/site:/root/repo PYTHONUNBUFFERED=1 HF_HUB_OFFLINE=1 TRAN
 save() { cp /root/logs/*.log /root/bench/ 2>/dev/null; tar -C /root/bench -cf "$OUT/speed_$PART.tar" .; }
 busy() { { nvidia-smi --query-compute-apps=pid,process_name,used_memory --format=csv
            ps -eo pid,etime,pcpu,args --sort=-pcpu | head -8; } > "/root/bench/busy_$PART.txt" 2>&1; }
-texture_prep() {  # diffusers for the texture model, its caption states; into the code copied by the sample part
+prepare() {  # the code (fresh each call) and the carried models, outside the checkout
+  [ -d .carry/models ] && cp -r .carry/models/. /root/models/
+  rm -rf /root/repo && mkdir /root/repo && cp -r dresscode benchmarks infra /root/repo/
+  nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee /root/bench/card.txt
+}
+texture_prep() {  # diffusers for the texture model, its caption states
   python3 -m pip install -q --no-index --no-deps --no-compile --target /root/site .carry/gpu1/*.whl
   gunzip -c .carry/texcache/captions.safetensors.gz > /root/carry/texcache/captions.safetensors
   cd /root/repo
+}
+mfu_bench() {
+  timeout $((LIMIT + 60)) python3 -m benchmarks.train --preset paper --batch 64 --steps 8 --compile --profile 12 \
+    --json /root/bench/train_paper.json 2>&1 | tail -3 | cut -c1-900; save
 }
 texture_bench() {
   timeout 90 python3 -m benchmarks.texture --model /root/models/texture-small --devices cuda \
@@ -38,9 +52,7 @@ texture_start() {  # warm start from the shipped weights, detached; TEXTURE_STAG
   sleep 25; tail -3 /root/logs/texture.log | cut -c1-300; save
 }
 if [ "$PART" = sample ]; then
-  cp -r .carry/models/. /root/models/ && cp .carry/prompts/prompts.safetensors /root/carry/
-  rm -rf /root/repo && mkdir /root/repo && cp -r dresscode benchmarks infra /root/repo/ && cd /root/repo
-  nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee /root/bench/card.txt; busy
+  prepare; cp .carry/prompts/prompts.safetensors /root/carry/ && cd /root/repo; busy
   M=/root/models/sewinggpt-small; TC=(--text-cache /root/carry/prompts.safetensors)
   # batch 1 first (the graphs against the eager cached sampler), then the graphs batched, then eager at 64
   timeout "$LIMIT" python3 -m benchmarks.sample --model $M "${TC[@]}" --devices cuda --cuda-batch 1 --repeats 2 \
@@ -52,12 +64,21 @@ if [ "$PART" = sample ]; then
   timeout "$LIMIT" python3 -m benchmarks.sample --model $M "${TC[@]}" --devices cuda --cuda-batch 64 --repeats 1 \
     --variants cache --json /root/bench/sample_eager64.json 2>&1 | grep -v '^Loading' | tail -2 \
     | cut -c1-700; save
-elif [ "$PART" = texture ]; then  # the train part without the training benchmark, when device time is short
-  texture_prep; texture_bench; texture_start 2,7.5
+  [ "${SAMPLE_MFU:-1}" = 1 ] && mfu_bench
+elif [ "$PART" = texture ]; then  # in the foreground, packed in the same call
+  prepare; texture_prep; texture_bench
+  TEXTURE_FROM=/root/models/texture-small TEXTURE_FLAGS="--eval-guidance 2,7.5 ${TEXTURE_FLAGS:-}" \
+    bash infra/gpu/train_texture.sh "$TEX" > /root/logs/texture.log 2>&1
+  grep -E "starting|resuming|warning|error|metrics:" /root/logs/texture.log | cut -c1-300  # and each stage's last step:
+  for st in vae decoders unet; do grep "^\[$st\] step" /root/logs/texture.log | tail -1 | cut -c1-240; done
+  tar -C /root/texrun -cf "$OUT/texture_unet.tar" unet.safetensors
+  tar -C /root/texrun --exclude ./train_state --exclude ./unet.safetensors -cf "$OUT/texture_rest.tar" .
+  save
+  timeout 90 python3 -m benchmarks.texture --model /root/texrun --devices cuda \
+    --text-cache /root/carry/texcache/captions.safetensors --json /root/bench/texture_new.json 2>&1 | tail -4; save
 else
   texture_prep; busy
-  timeout $((LIMIT + 60)) python3 -m benchmarks.train --preset paper --batch 64 --steps 8 --compile --profile 12 \
-    --json /root/bench/train_paper.json 2>&1 | tail -3 | cut -c1-900; save
+  [ -f /root/bench/train_paper.json ] || mfu_bench
   timeout 100 python3 -m benchmarks.train --preset paper small --batch 128 --steps 8 --json /root/bench/train_b128.json \
     2>&1 | tail -2 | cut -c1-400; save
   texture_bench; texture_start 2,7.5,10

@@ -219,6 +219,25 @@ def test_train_end_to_end_then_resume_one_stage(tmp_path):
     assert "| unet |" in card and "Metrics" in card
 
 
+def test_vae_stage_trains_on_windows_and_shares_are_checked(tmp_path, monkeypatch, capsys):
+    import dresscode.texture.train as T
+
+    seen = []
+
+    def recording_loss(model, maps, **kw):
+        seen.append(tuple(maps.shape[-2:]))
+        return vae_loss(model, maps, **kw)
+
+    monkeypatch.setattr(T, "vae_loss", recording_loss)
+    crop = PRESETS["tiny"].resolution // 2
+    options = {**TINY, "stages": ("vae",), "eval_prompts": 0, "crop_vae": crop, "shares": (1.0, 0.0, 0.0, 0.0)}
+    summary = train(tmp_path / "run", TrainConfig(**options, max_steps=2))
+    assert summary["vae"]["steps"] == 2 and seen == [(crop, crop)] * 2      # windows, not whole tiles
+    assert T.stage_seconds(TrainConfig(**options, minutes=2)) == {"vae": 120.0}
+    assert T.main(["--out", str(tmp_path / "other"), "--shares", "1,2"]) == 2
+    assert "--shares '1,2'" in capsys.readouterr().err
+
+
 def test_the_training_path_imports_no_export_or_orchestration_packages():
     """The GPU training machine has torch, numpy, transformers, safetensors (+ a carried diffusers)."""
     import subprocess
