@@ -34,15 +34,23 @@ def _reconstructions(model, pool, count: int, batch_size: int):
 
 @torch.no_grad()
 def reconstruction_metrics(model, pool, *, count: int = 64, batch_size: int = 16) -> dict[str, float]:
-    psnr, angle, rough = [], [], []
+    """Diffuse PSNR, normal angle and roughness MAE through the shared latent, each beside the baseline that
+    knows nothing of the detail: a flat normal map (0, 0, 1), and each material's own median roughness (the best
+    constant under an absolute error)."""
+    psnr, angle, flat, rough, level = [], [], [], [], []
     for parts, out in _reconstructions(model, pool, count, batch_size):
         mse = ((out["diffuse"] - parts["diffuse"]) ** 2).mean(dim=(1, 2, 3))
         psnr += (-10 * torch.log10(mse.clamp(min=1e-10))).tolist()
         cos = (out["normal"] * parts["normal"]).sum(1).clamp(-1, 1)
         angle += torch.rad2deg(torch.acos(cos)).mean(dim=(1, 2)).tolist()
-        rough += (out["roughness"] - parts["roughness"]).abs().mean(dim=(1, 2, 3)).tolist()
+        flat += torch.rad2deg(torch.acos(parts["normal"][:, 2].clamp(-1, 1))).mean(dim=(1, 2)).tolist()
+        target = parts["roughness"]
+        rough += (out["roughness"] - target).abs().mean(dim=(1, 2, 3)).tolist()
+        median = target.flatten(1).median(dim=1).values[:, None, None, None]
+        level += (target - median).abs().mean(dim=(1, 2, 3)).tolist()
     return {"diffuse_psnr_db": float(np.mean(psnr)), "normal_angle_deg": float(np.mean(angle)),
-            "roughness_mae": float(np.mean(rough)), "count": len(psnr)}
+            "normal_angle_flat_map_deg": float(np.mean(flat)), "roughness_mae": float(np.mean(rough)),
+            "roughness_mae_own_median": float(np.mean(level)), "count": len(psnr)}
 
 
 @torch.no_grad()
@@ -166,7 +174,8 @@ def headline(metrics: dict) -> dict:
         out.update({"family_accuracy": metrics["adherence"]["generated"]["family_accuracy"],
                     "colour_accuracy": metrics["adherence"]["generated"]["colour_accuracy"],
                     "judge_ceiling_family": metrics["adherence"]["judge_on_real_held_out"]["family_accuracy"]})
-    out.update({k: metrics.get("reconstruction", {}).get(k) for k in ("diffuse_psnr_db", "normal_angle_deg")})
+    out.update({k: metrics.get("reconstruction", {}).get(k) for k in ("diffuse_psnr_db", "normal_angle_deg",
+                                                                       "normal_angle_flat_map_deg")})
     return {k: (round(v, 4) if isinstance(v, float) and math.isfinite(v) else v) for k, v in out.items()}
 
 

@@ -157,6 +157,29 @@ def test_spectrum_loss_sees_a_lost_weave_more_than_a_colour_shift(tiny_model):
     assert "spectrum" not in logs and torch.isclose(weighted, plain + 2.0 * logs_w["spectrum"])
 
 
+def test_reconstruction_metrics_report_the_flat_normal_and_mean_roughness_baselines():
+    from dresscode.texture.data import build_pool
+    from dresscode.texture.evaluation import reconstruction_metrics
+
+    pool = build_pool(4, 32, workers=1).to("cpu")
+
+    class Flat:  # decodes every material to a flat normal map and one roughness: the baselines themselves
+        device = torch.device("cpu")
+
+        def encode(self, diffuse):
+            return diffuse
+
+        def decode(self, diffuse):
+            normal = torch.zeros_like(diffuse)
+            normal[:, 2] = 1
+            return {"diffuse": diffuse, "normal": normal, "roughness": torch.full_like(diffuse[:, :1], 0.5)}
+
+    m = reconstruction_metrics(Flat(), pool, count=4, batch_size=2)
+    assert m["count"] == 4 and m["diffuse_psnr_db"] > 90                       # the diffuse went through unchanged
+    assert m["normal_angle_flat_map_deg"] > 1 and m["normal_angle_deg"] == pytest.approx(m["normal_angle_flat_map_deg"])
+    assert m["roughness_mae"] >= m["roughness_mae_own_median"] > 0              # no constant beats the median
+
+
 def test_checkpoint_round_trip(tmp_path, tiny_model):
     tiny_model.scaling_factor = 0.7
     tiny_model.save(tmp_path, dtype=torch.float32)
