@@ -3,6 +3,8 @@
     python -m dresscode.texture.train --preset small --out runs/texture --minutes 5 --device cuda
     python -m dresscode.texture.train --preset small --out runs/texture --minutes 3 --device cuda --resume
     python -m dresscode.texture.train --out runs/texture --evaluate --eval-guidance 2,7.5 --eval-prompts 28
+    python -m dresscode.texture.train --out runs/texture --resume --stages vae,decoders,unet --minutes 4 \
+        --crop-vae 128 --batch-vae 64 --spectrum-weight 4 --shares 0.5,0.1,0.4,0     # retrain the VAE, then the rest
     python -m dresscode.texture.train --base /models/sd15 --lora-rank 8 --out runs/sd --minutes 30
     python -m dresscode.texture.train --write-text-cache captions.safetensors   # for a machine without MiniLM
 

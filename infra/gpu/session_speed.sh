@@ -8,7 +8,8 @@
 #            SewingGPT sampling with CUDA graphs against the eager cached sampler at batch 1, the graphs at 64
 #            and 256, the eager sampler at 64; then training throughput and MFU of the paper preset, compiled,
 #            with its costliest kernels (SAMPLE_MFU=0 leaves it out).
-#   texture: carries .carry/models, .carry/gpu1 (diffusers) and .carry/texcache. The shipped texture model's
+#   texture: carries .carry/models (or finds the weights in /root/models from an earlier call), .carry/gpu1
+#            (diffusers) and .carry/texcache. The shipped texture model's
 #            512 x 512 set; the texture model warm-started from it for TEXTURE_MINUTES in the foreground,
 #            judged at guidance 2, 4 (its config) and 7.5; packed into $OUT (texture_unet.tar, texture_rest.tar);
 #            the new model's 512 x 512 set.
