@@ -38,8 +38,8 @@ import torch
 
 from dresscode.errors import DressCodeError
 from dresscode.sewinggpt.model import SewingGPT, SewingGPTConfig
+from dresscode.text.encoders import weights_fingerprint
 from dresscode.tokens.format import TOKEN_FORMAT_VERSION
-from dresscode.text.encoders import weights_fingerprint  # noqa: F401  (recorded with a carried MiniLM copy)
 from dresscode.tokens.stats import NormStats
 
 CHECKPOINT_FORMAT = "dresscode-sewinggpt/1"

@@ -407,9 +407,7 @@ def main(argv: list[str] | None = None) -> int:
             options["eval_prompts"] = args.eval_prompts
         if args.eval_guidance:
             options["eval_guidance"] = tuple(float(g) for g in args.eval_guidance.split(","))
-        if args.spectrum_weight is not None:
-            options["spectrum_weight"] = args.spectrum_weight
-        for name in ("batch_unet", "batch_vae", "crop_vae"):
+        for name in ("spectrum_weight", "batch_unet", "batch_vae", "crop_vae"):
             if getattr(args, name) is not None:
                 options[name] = getattr(args, name)
         if args.shares:

@@ -42,7 +42,7 @@ mfu_bench() {
   timeout $((LIMIT + 60)) python3 -m benchmarks.train --preset paper --batch 64 --steps 8 --compile --profile 12 \
     --json /root/bench/train_paper.json 2>&1 | tail -3 | cut -c1-900; save
 }
-texture_bench() {
+texture_bench() {  # the shipped (or carried) texture model's 512 x 512 set
   timeout 90 python3 -m benchmarks.texture --model /root/models/texture-small --devices cuda \
     --text-cache /root/carry/texcache/captions.safetensors --json /root/bench/texture_shipped.json 2>&1 | tail -4; save
 }
@@ -70,13 +70,9 @@ elif [ "$PART" = texture ]; then  # in the foreground, packed in the same call
   prepare; texture_prep; texture_bench
   TEXTURE_FROM=/root/models/texture-small TEXTURE_FLAGS="--eval-guidance 2,7.5 ${TEXTURE_FLAGS:-}" \
     bash infra/gpu/train_texture.sh "$TEX" > /root/logs/texture.log 2>&1
-  grep -E "starting|resuming|warning|error|metrics:" /root/logs/texture.log | cut -c1-300  # and each stage's last step:
+  grep -E "starting|resuming|warning|error" /root/logs/texture.log | cut -c1-300  # and each stage's last step:
   for st in vae decoders unet; do grep "^\[$st\] step" /root/logs/texture.log | tail -1 | cut -c1-240; done
-  tar -C /root/texrun -cf "$OUT/texture_unet.tar" unet.safetensors
-  tar -C /root/texrun --exclude ./train_state --exclude ./unet.safetensors -cf "$OUT/texture_rest.tar" .
-  save
-  timeout 90 python3 -m benchmarks.texture --model /root/texrun --devices cuda \
-    --text-cache /root/carry/texcache/captions.safetensors --json /root/bench/texture_new.json 2>&1 | tail -4; save
+  bash infra/gpu/texture_out.sh; save
 else
   texture_prep; busy
   [ -f /root/bench/train_paper.json ] || mfu_bench
