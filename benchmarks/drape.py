@@ -17,7 +17,8 @@ on CUDA the processes share the GPU, each with its own context, started with "sp
 forked CUDA context is unusable). ``--rows`` appends every finished garment's row to a JSONL file
 as it finishes (flushed per row), so a run stopped by a time limit keeps what it measured;
 ``--skip-baseline`` drops the coarse pass when time is short. Garments go round-robin over the
-categories, so a stopped run has rows of every category.
+categories, so a stopped run has rows of every category; ``--resume`` keeps the rows already in
+``--rows`` (same pass and mesh) and drapes only the garments they lack, so a second call finishes the set.
 """
 
 from __future__ import annotations
@@ -77,6 +78,21 @@ def drape_all(items: list[DrapeItem], config: DrapeConfig, device: str, workers:
     return rows, time.perf_counter() - t0
 
 
+def done_rows(rows_path: Path | None, tag: str, edge_cm: float) -> dict[str, dict]:
+    """Rows of an earlier, stopped run in ``rows_path``: garment id -> row, for this pass and mesh only."""
+    if rows_path is None or not rows_path.exists():
+        return {}
+    out = {}
+    for line in rows_path.read_text().splitlines():
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:  # a line cut by a kill mid-write
+            continue
+        if row.get("pass") == tag and row.get("edge_cm") == edge_cm:
+            out[row["garment_id"]] = row
+    return out
+
+
 def _warm(job) -> None:
     """Compile and load the kernels in a worker before timing starts."""
     item, config, device = job
@@ -125,6 +141,7 @@ def main() -> int:
     ap.add_argument("--report", type=Path, help="write the JSON report here")
     ap.add_argument("--rows", type=Path, help="append each finished garment's row to this JSONL file")
     ap.add_argument("--categories", help="comma-separated categories to drape (default: all)")
+    ap.add_argument("--resume", action="store_true", help="keep the rows already in --rows; drape only the rest")
     ap.add_argument("--skip-baseline", action="store_true", help="skip the coarse baseline pass (default: run it)")
     args = ap.parse_args()
     config = replace(DrapeConfig(), edge_cm=args.edge_cm)
@@ -143,7 +160,14 @@ def main() -> int:
         if not args.skip_baseline:
             base, base_wall = drape_all(items, replace(config, edge_cm=args.baseline_edge_cm), args.device,
                                         args.workers, "coarse", rows_path=args.rows)
-        rows, wall = drape_all(items, config, args.device, args.workers, "bench", rows_path=args.rows)
+        earlier = done_rows(args.rows, "bench", config.edge_cm) if args.resume else {}
+        todo = [i for i in items if i.garment_id not in earlier]
+        if earlier:
+            print(f"resuming: {len(items) - len(todo)} garments already in {args.rows}, {len(todo)} to drape", flush=True)
+        new, wall = drape_all(todo, config, args.device, args.workers, "bench", rows_path=args.rows) if todo else ([], 0.0)
+        by_id = {**earlier, **{r["garment_id"]: r for r in new}}
+        rows = [by_id[i.garment_id] for i in items]
+        wall = wall / max(len(todo), 1) * len(rows)  # this run's rate, over the whole set
     rep = table(rows, base)
     print(f"\n{'category':22s} {'n':>3s} {'success':>8s} {'mean s':>8s} {'max s':>8s} {'particles':>9s} "
           f"{'base s':>7s} {'base ok':>7s}  failures")

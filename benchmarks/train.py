@@ -104,6 +104,10 @@ def top_kernels(step, count: int, device) -> list[list]:
             torch.cuda.synchronize()
     attr = "self_device_time_total" if device.type == "cuda" else "self_cpu_time_total"
     events = [e for e in prof.key_averages() if getattr(e, attr, 0) > 0]
+    if device.type == "cuda":  # kernels only: an operator's device time is its kernels' (counted once)
+        from torch.autograd import DeviceType
+
+        events = [e for e in events if getattr(e, "device_type", None) == DeviceType.CUDA] or events
     total = sum(getattr(e, attr) for e in events) or 1.0
     events.sort(key=lambda e: getattr(e, attr), reverse=True)
     return [[e.key[:80], round(getattr(e, attr) / 1e3, 3), round(getattr(e, attr) / total, 3)] for e in events[:count]]
