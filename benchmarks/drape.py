@@ -11,8 +11,8 @@ of the particles). Prints a per-category table and writes a JSON report.
     .venv/bin/python -m benchmarks.drape --per-category 8 --categories pants,jumpsuit
     .venv/bin/python -m benchmarks.drape --per-category 20 --device cuda --workers 4 --rows rows.jsonl
 
-Kernels compile once (about a minute on an empty warp cache); a warm-up drape runs first and is
-not counted. ``--workers`` runs garments in separate processes (warp's CPU backend uses one core;
+Kernels compile once (about a minute on an empty warp cache); a warm-up drape of the first garment
+(whole, at the benchmark's settings) runs first in each worker and is not counted. ``--workers`` runs garments in separate processes (warp's CPU backend uses one core;
 on CUDA the processes share the GPU, each with its own context, started with "spawn" because a
 forked CUDA context is unusable). ``--rows`` appends every finished garment's row to a JSONL file
 as it finishes (flushed per row), so a run stopped by a time limit keeps what it measured;
@@ -94,13 +94,12 @@ def done_rows(rows_path: Path | None, tag: str, edge_cm: float) -> dict[str, dic
 
 
 def _warm(job) -> None:
-    """Compile and load the kernels in a worker before timing starts."""
+    """Compile and load the kernels in a worker before timing starts: one whole drape of the first garment
+    at the benchmark's own settings, not counted. (A short coarse drape left kernels out: at 6 cm the sewing
+    could fail before the weld and the drape phases ran, and the first counted t-shirt took 29 s on an H200
+    against 2 s for the next.)"""
     item, config, device = job
-    _run((DrapeItem(item.garment_id, item.spec_path, item.out_dir + "-warm", item.category), _coarse(config), device))
-
-
-def _coarse(config: DrapeConfig) -> DrapeConfig:
-    return replace(config, edge_cm=6.0, drape_seconds=0.2, settle_min_seconds=0.1, sew_seconds=0.1, sew_hold_seconds=0.0)
+    _run((DrapeItem(item.garment_id, item.spec_path, item.out_dir + "-warm", item.category), config, device))
 
 
 def round_robin(items: list[DrapeItem]) -> list[DrapeItem]:

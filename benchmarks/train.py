@@ -46,6 +46,8 @@ def measure(config, *, batch: int, length: int, steps: int, warmup: int, device,
     torch.manual_seed(0)
     model = SewingGPT(config).to(device)
     optimizer = make_optimizer(model, TrainConfig(), device)
+    if compile:  # a fresh compiler state per shape: batch 128 measured after batch 64 in one process (profiled)
+        torch._dynamo.reset()  # stepped at 343 ms against 182 ms in a process of its own (H200, 2026-12-20)
     step_model = torch.compile(model, dynamic=False, mode=compile_mode) if compile else model
     tokens, lengths = synthetic_batch(batch, length, device)
     states = torch.randn(batch, text_length, config.text_dim, device=device)

@@ -14,7 +14,7 @@ if [ ! -d /root/site/warp ]; then  # first drape call on this machine: join, che
   sha256sum -c --ignore-missing SHA256SUMS || exit 1
   xz -dc warp-tree.tar.xz | tar -C /root/site -xf - || exit 1
   [ -f warp-clang.so.xz ] && xz -dc warp-clang.so.xz > /root/site/warp/bin/warp-clang.so  # CPU kernels only
-  python3 -m pip install -q --no-index --no-deps --no-compile --target /root/site newton-*.whl triangle-*.whl trimesh-*.whl
+  python3 -m pip install -q --no-index --no-deps --no-compile --target /root/site newton-*.whl triangle-*.whl trimesh-*.whl orjson-*.whl
   cd - >/dev/null
 fi
 rm -rf /root/repo_drape && mkdir /root/repo_drape && cp -r dresscode benchmarks /root/repo_drape/
