@@ -12,9 +12,9 @@ of the particles). Prints a per-category table and writes a JSON report.
     .venv/bin/python -m benchmarks.drape --per-category 20 --device cuda --workers 4 --rows rows.jsonl
 
 Kernels compile once (about a minute on an empty warp cache); a warm-up drape of the first garment
-(whole, at the benchmark's settings) runs first in each worker and is not counted. ``--workers`` runs garments in separate processes (warp's CPU backend uses one core;
-on CUDA the processes share the GPU, each with its own context, started with "spawn" because a
-forked CUDA context is unusable). ``--rows`` appends every finished garment's row to a JSONL file
+(whole, at the benchmark's settings) runs first in each worker and is not counted. ``--workers`` runs
+garments in separate processes (warp's CPU backend uses one core; on CUDA the processes share the GPU,
+each with its own context, started with "spawn" because a forked CUDA context is unusable). ``--rows`` appends every finished garment's row to a JSONL file
 as it finishes (flushed per row), so a run stopped by a time limit keeps what it measured;
 ``--skip-baseline`` drops the coarse pass when time is short. Garments go round-robin over the
 categories, so a stopped run has rows of every category; ``--resume`` keeps the rows already in
@@ -166,7 +166,7 @@ def main() -> int:
         new, wall = drape_all(todo, config, args.device, args.workers, "bench", rows_path=args.rows) if todo else ([], 0.0)
         by_id = {**earlier, **{r["garment_id"]: r for r in new}}
         rows = [by_id[i.garment_id] for i in items]
-        wall = wall / max(len(todo), 1) * len(rows)  # this run's rate, over the whole set
+        wall = wall / len(todo) * len(rows) if todo else float("nan")  # this run's rate, over the whole set
     rep = table(rows, base)
     print(f"\n{'category':22s} {'n':>3s} {'success':>8s} {'mean s':>8s} {'max s':>8s} {'particles':>9s} "
           f"{'base s':>7s} {'base ok':>7s}  failures")

@@ -90,6 +90,11 @@ PRESETS: dict[str, TextureConfig] = {
                           decoder_channels=(8, 16), unet_channels=(16, 32), unet_cross_attention=(False, True),
                           unet_norm_groups=4, head_dim=8, sample_steps=4),
     "small": TextureConfig(),
+    # candidates for finer weave (each trains from scratch): twice the latent channels at the same 1/8 grid,
+    # or a 1/4 grid (a 3-level VAE) with one more U-Net level so the innermost grid stays 1/32
+    "small-c16": TextureConfig(latent_channels=16),
+    "small-f4": TextureConfig(vae_channels=(32, 48, 96), decoder_channels=(32, 48, 96), unet_channels=(32, 64, 128, 128),
+                              unet_cross_attention=(False, False, True, True)),
     "sd": TextureConfig(resolution=512, text="sd", lora_rank=8),      # needs base=<dir>
 }
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # GPU session, the drape call: carries .carry/drape after stash.sh kept .carry/warpA (pack_warp.sh made
 # both). Joins and checks the warp tree, unpacks it with warp-clang (when it came) into /root/site, installs
-# newton, triangle and trimesh, then runs the drape benchmark on CUDA with several processes sharing the
+# newton, triangle, trimesh and orjson, then runs the drape benchmark on CUDA with several processes sharing the
 # GPU beside the training jobs, rows kept as they finish (a time limit loses none; calling it again on the
 # same machine drapes only the garments still missing). SINGLE=1 first times one process alone (t-shirts).
 #   [SINGLE=1] bash infra/gpu/session_drape.sh PER_CATEGORY WORKERS SECONDS
@@ -30,5 +30,5 @@ timeout "$LIMIT" python3 -m benchmarks.drape --per-category "$PER" --device cuda
   --rows /root/bench/drape_rows.jsonl --resume --report "$OUT/drape_report.json"
 echo "drape exit $?"; cp /root/bench/drape_rows.jsonl "$OUT/"
 # whatever the training jobs have written so far comes back too, in case the machine is lost before the last call
-(cd /root/repo && bash infra/gpu/pack_models.sh 2>&1 | tail -2) || true
-for f in /root/logs/*.log; do echo "== $f"; tail -3 "$f"; done
+[ -d /root/repo ] && { (cd /root/repo && bash infra/gpu/pack_models.sh 2>&1 | tail -2) || true; }
+shopt -s nullglob; for f in /root/logs/*.log; do echo "== $f"; tail -3 "$f"; done

@@ -272,3 +272,13 @@ def test_the_training_path_imports_no_export_or_orchestration_packages():
             "'pandas', 'skimage', 'dresscode.text'}))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert out == "[]", out
+
+
+@pytest.mark.parametrize("name", ["small", "small-c16", "small-f4"])
+def test_shipped_size_presets_keep_every_weight_file_under_16_mb_and_the_innermost_grid(name):
+    config = PRESETS[name]
+    model = TextureModel.build(config, cross_attention_dim=384)
+    for part, module in model.parts.items():
+        assert 2 * sum(p.numel() for p in module.parameters()) < 16e6, (name, part)  # float16 files
+    assert model.stride == 32  # the U-Net's innermost grid: 8 x 8 for a 256 px tile, whatever the VAE's stride
+    assert config.vae_stride * 2 ** (len(config.unet_channels) - 1) == 32
