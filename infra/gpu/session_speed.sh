@@ -20,7 +20,8 @@
 #   BENCH_LIMIT=100 bash infra/gpu/session_speed.sh sample
 #   BENCH_LIMIT=60 bash infra/gpu/session_speed.sh texture TEXTURE_MINUTES
 #   BENCH_LIMIT=150 bash infra/gpu/session_speed.sh train TEXTURE_MINUTES
-# TEXTURE_STAGES (default decoders,unet) and TEXTURE_FLAGS pass on to train_texture.sh.
+# TEXTURE_STAGES (default decoders,unet), TEXTURE_FLAGS and TEXTURE_PRESET pass on to train_texture.sh; an empty
+# TEXTURE_FROM= trains from scratch (another preset), judged by the shipped model's judge.
 set -uo pipefail
 PART=${1:?sample or train}; TEX=${2:-9}; LIMIT=${BENCH_LIMIT:-150}
 mkdir -p /root/site /root/carry/texcache /root/logs /root/stash /root/bench /root/models
@@ -68,8 +69,8 @@ if [ "$PART" = sample ]; then
   [ "${SAMPLE_MFU:-1}" = 1 ] && mfu_bench
 elif [ "$PART" = texture ]; then  # in the foreground, packed in the same call
   prepare; texture_prep; texture_bench
-  TEXTURE_FROM=/root/models/texture-small TEXTURE_FLAGS="--eval-guidance 2,7.5 ${TEXTURE_FLAGS:-}" \
-    bash infra/gpu/train_texture.sh "$TEX" > /root/logs/texture.log 2>&1
+  TEXTURE_FROM=${TEXTURE_FROM-/root/models/texture-small} TEXTURE_JUDGE=/root/models/texture-small/judge.safetensors \
+    TEXTURE_FLAGS="--eval-guidance 2,7.5 ${TEXTURE_FLAGS:-}" bash infra/gpu/train_texture.sh "$TEX" > /root/logs/texture.log 2>&1
   grep -E "starting|resuming|warning|error" /root/logs/texture.log | cut -c1-300  # and each stage's last step:
   for st in vae decoders unet; do grep "^\[$st\] step" /root/logs/texture.log | tail -1 | cut -c1-240; done
   bash infra/gpu/texture_out.sh; save

@@ -6,10 +6,16 @@ set -uo pipefail
 export PYTHONPATH=/root/site:/root/repo PYTHONUNBUFFERED=1
 # TEXTURE_FROM=models/texture-small continues the shipped weights (a warm start: its train_state, optimizer and
 # EMA, is not shipped) through TEXTURE_STAGES (default decoders,unet) instead of training from scratch
+# Empty TEXTURE_FROM trains from scratch; TEXTURE_JUDGE (a judge.safetensors) is then copied in, so that the run
+# is judged without a judge stage of its own (the judge reads maps only, whatever the architecture).
 WARM=()
+rm -rf /root/texrun && mkdir -p /root/texrun
 if [ -n "${TEXTURE_FROM:-}" ]; then
-  rm -rf /root/texrun && mkdir -p /root/texrun && cp -r "$TEXTURE_FROM"/. /root/texrun/
+  cp -r "$TEXTURE_FROM"/. /root/texrun/
   WARM=(--resume --stages "${TEXTURE_STAGES:-decoders,unet}")
+elif [ -n "${TEXTURE_JUDGE:-}" ]; then
+  cp "$TEXTURE_JUDGE" /root/texrun/judge.safetensors
+  WARM=(--stages "${TEXTURE_STAGES:-vae,decoders,unet}")  # no judge stage: it would replace the copied one
 fi
 python3 -m dresscode.texture.train --preset "${TEXTURE_PRESET:-small}" --out /root/texrun --minutes "${1:-6}" --device cuda \
   --workers 8 --text-cache /root/carry/texcache/captions.safetensors "${WARM[@]}" ${TEXTURE_FLAGS:-}
