@@ -2,12 +2,13 @@
 
 Each preset's VAE trains from scratch through the trainer's own VAE stage (same loss, optimizer, windows and
 batch for all; a step count instead of a time budget, so the learning rate warms up and then stays at its
-peak: the stage's cosine runs over seconds), then its reconstructions of held-out procedural materials are measured: diffuse PSNR and the
-adherence judge's family / colour accuracy on them (the most a U-Net generating in that latent can score,
-``evaluation.judged_reconstructions``). The first preset is the baseline; every other row prints its ratio
-to it. What a preset costs at sampling is printed too (U-Net and decoders at 512 px, one guided step).
+peak: the stage's cosine runs over seconds). Then its reconstructions of held-out procedural materials are
+measured: diffuse PSNR and the adherence judge's family / colour accuracy on them (the most a U-Net
+generating in that latent can score, ``evaluation.judged_reconstructions``). The first preset is the
+baseline; every other row prints its ratio to it. What a preset costs at sampling is printed too (one
+guided U-Net step and the three decoders at 512 px: single timings, noisy on a loaded CPU).
 
-    .venv/bin/python -m benchmarks.texture_latent --steps 150                      # CPU, about 20 minutes
+    .venv/bin/python -m benchmarks.texture_latent --steps 250   # 2 CPU cores: 25 minutes for the three presets
     python -m benchmarks.texture_latent --steps 3000 --batch 64 --device cuda      # a GPU
     .venv/bin/python -m benchmarks.texture_latent --presets tiny tiny --steps 2 --pool 16 --eval 8   # smoke
 
