@@ -66,8 +66,7 @@ def measure(preset: str, args, eval_pool, judge, device) -> dict:
         model = TextureModel.load(tmp, device=device).eval()
     recon = reconstruction_metrics(model, eval_pool, count=args.eval)
     judged = judged_reconstructions(model, judge, eval_pool, count=args.eval) if judge else {}
-    cfg = PRESETS[preset]
-    return {"preset": preset, "vae_stride": cfg.vae_stride, "latent_channels": cfg.latent_channels,
+    return {"preset": preset, "vae_stride": model.vae_stride, "latent_channels": model.latent_channels,
             "steps": summary.get("steps"), "final_loss": summary.get("final_loss"), "train_s": round(seconds, 1),
             "diffuse_psnr_db": round(recon["diffuse_psnr_db"], 3),
             "judge_family": judged.get("family_accuracy"), "judge_colour": judged.get("colour_accuracy"),

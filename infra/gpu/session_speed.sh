@@ -23,7 +23,7 @@
 # TEXTURE_STAGES (default decoders,unet), TEXTURE_FLAGS and TEXTURE_PRESET pass on to train_texture.sh; an empty
 # TEXTURE_FROM= trains from scratch (another preset), judged by the shipped model's judge.
 set -uo pipefail
-PART=${1:?sample or train}; TEX=${2:-9}; LIMIT=${BENCH_LIMIT:-150}
+PART=${1:?sample, texture or train}; TEX=${2:-9}; LIMIT=${BENCH_LIMIT:-150}
 mkdir -p /root/site /root/carry/texcache /root/logs /root/stash /root/bench /root/models
 export PYTHONPATH=/root/site:/root/repo PYTHONUNBUFFERED=1 HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1
 save() { cp /root/logs/*.log /root/bench/ 2>/dev/null; tar -C /root/bench -cf "$OUT/speed_$PART.tar" .; }

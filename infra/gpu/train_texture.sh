@@ -5,9 +5,9 @@
 set -uo pipefail
 export PYTHONPATH=/root/site:/root/repo PYTHONUNBUFFERED=1
 # TEXTURE_FROM=models/texture-small continues the shipped weights (a warm start: its train_state, optimizer and
-# EMA, is not shipped) through TEXTURE_STAGES (default decoders,unet) instead of training from scratch
-# Empty TEXTURE_FROM trains from scratch; TEXTURE_JUDGE (a judge.safetensors) is then copied in, so that the run
-# is judged without a judge stage of its own (the judge reads maps only, whatever the architecture).
+# EMA, is not shipped) through TEXTURE_STAGES (default decoders,unet). Without it the run starts from scratch;
+# TEXTURE_JUDGE (a judge.safetensors) is then copied in and the judge stage left out, so the run is judged by
+# that judge (it reads maps only, whatever the architecture).
 WARM=()
 rm -rf /root/texrun && mkdir -p /root/texrun
 if [ -n "${TEXTURE_FROM:-}" ]; then
