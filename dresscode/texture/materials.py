@@ -8,9 +8,9 @@ primary colour: the labels of the prompt-adherence judge.
 
 >>> m = sample_material(7, 256)                  # seeded: the same seed gives the same maps
 >>> m.caption, m.family, m.colour, m.diffuse.shape
-('...', '...', '...', (256, 256, 3))
+('navy blue grained leather', 'leather', 'navy blue', (256, 256, 3))
 >>> sample_material(7, 256, family="gingham", colour="red").caption
-'red and white gingham'   # (for example)
+'red gingham check'
 """
 
 from __future__ import annotations
@@ -285,15 +285,16 @@ FAMILIES: dict[str, Family] = {f.name: f for f in (
     Family("plain_weave", _plain_weave, ("{c} cotton canvas", "{c} linen", "{c} plain weave cotton")),
     Family("twill", _twill, ("{c} cotton twill", "{c} twill", "{c} chino twill")),
     Family("satin", _satin, ("{c} satin", "{c} silk satin"), depth_px=(1.0, 2.0)),
-    Family("jersey", _jersey, ("{c} jersey knit", "{c} cotton jersey"), depth_px=(2.5, 4.0)),
+    Family("jersey", _jersey, ("{c} jersey knit", "{c} cotton jersey", "{c} t-shirt jersey"), depth_px=(2.5, 4.0)),
     Family("rib_knit", _rib_knit, ("{c} rib knit", "{c} ribbed knit"), depth_px=(3.0, 4.5)),
-    Family("corduroy", _corduroy, ("{c} corduroy",), depth_px=(3.0, 5.0)),
+    Family("corduroy", _corduroy, ("{c} corduroy", "{c} cotton corduroy"), depth_px=(3.0, 5.0)),
     Family("herringbone", _herringbone, ("{c} herringbone wool", "{c} herringbone tweed")),
-    Family("houndstooth", _houndstooth, ("{c} and {c2} houndstooth",)),
-    Family("gingham", _gingham, ("{c} and {c2} gingham", "{c} gingham check")),
-    Family("plaid", _plaid, ("{c} tartan plaid", "{c} plaid flannel")),
+    Family("houndstooth", _houndstooth, ("{c} and {c2} houndstooth", "{c} and {c2} houndstooth wool")),
+    Family("gingham", _gingham, ("{c} and {c2} gingham", "{c} gingham check", "{c} cotton gingham")),
+    Family("plaid", _plaid, ("{c} tartan plaid", "{c} plaid flannel", "{c} wool plaid")),
     Family("stripes", _stripes, ("{c} and {c2} stripes", "{c} and {c2} striped cotton")),
-    Family("polka_dots", _polka_dots, ("{c} with {c2} polka dots", "{c} polka dot print"), depth_px=(1.0, 2.0)),
+    Family("polka_dots", _polka_dots, ("{c} with {c2} polka dots", "{c} polka dot print", "{c} polka dot cotton"),
+           depth_px=(1.0, 2.0)),
     Family("floral", _floral, ("{c} floral print", "{c} cotton with a {c2} floral print"), depth_px=(1.0, 2.0)),
     Family("leather", _leather, ("{c} leather", "{c} pebbled leather", "{c} grained leather"),
            colours=LEATHER, depth_px=(2.0, 3.5)),

@@ -13,17 +13,21 @@
 #            512 x 512 set; the texture model warm-started from it for TEXTURE_MINUTES in the foreground,
 #            judged at guidance 2, 4 (its config) and 7.5; packed into $OUT (texture_unet.tar, texture_rest.tar);
 #            the new model's 512 x 512 set.
+#   texture-start: carries as texture; the same run detached, for longer than one call: waits at most
+#            TEXTURE_WAIT s (default 520) printing its progress; `session_end.sh SECONDS` in the next call waits
+#            for the rest, packs it and times its 512 x 512 set.
 #   train:   carries .carry/gpu1 and .carry/texcache, after `sample` on the same machine: the training
 #            benchmark at batch 128 and the small preset too, then the texture run detached (session_end.sh
 #            waits for it and packs it).
 # Each benchmark at most BENCH_LIMIT s; reports in $OUT/speed_PART.tar, rewritten after each.
 #   BENCH_LIMIT=100 bash infra/gpu/session_speed.sh sample
 #   BENCH_LIMIT=60 bash infra/gpu/session_speed.sh texture TEXTURE_MINUTES
+#   TEXTURE_WAIT=520 bash infra/gpu/session_speed.sh texture-start TEXTURE_MINUTES
 #   BENCH_LIMIT=150 bash infra/gpu/session_speed.sh train TEXTURE_MINUTES
 # TEXTURE_STAGES (default decoders,unet), TEXTURE_FLAGS and TEXTURE_PRESET pass on to train_texture.sh; an empty
 # TEXTURE_FROM= trains from scratch (another preset), judged by the shipped model's judge.
 set -uo pipefail
-PART=${1:?sample, texture or train}; TEX=${2:-9}; LIMIT=${BENCH_LIMIT:-150}
+PART=${1:?sample, texture, texture-start or train}; TEX=${2:-9}; LIMIT=${BENCH_LIMIT:-150}
 mkdir -p /root/site /root/carry/texcache /root/logs /root/stash /root/bench /root/models
 export PYTHONPATH=/root/site:/root/repo PYTHONUNBUFFERED=1 HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1
 save() { cp /root/logs/*.log /root/bench/ 2>/dev/null; tar -C /root/bench -cf "$OUT/speed_$PART.tar" .; }
@@ -47,6 +51,10 @@ texture_bench() {  # the shipped (or carried) texture model's 512 x 512 set
   timeout 90 python3 -m benchmarks.texture --model /root/models/texture-small --devices cuda \
     --text-cache /root/carry/texcache/captions.safetensors --json /root/bench/texture_shipped.json 2>&1 | tail -4; save
 }
+texture_run() {  # from the carried (shipped) weights, or from scratch with an empty TEXTURE_FROM; $@ prefixes it
+  TEXTURE_FROM=${TEXTURE_FROM-/root/models/texture-small} TEXTURE_JUDGE=/root/models/texture-small/judge.safetensors \
+    TEXTURE_FLAGS="--eval-guidance 2,7.5 ${TEXTURE_FLAGS:-}" "$@" bash infra/gpu/train_texture.sh "$TEX"
+}
 texture_start() {  # warm start from the shipped weights, detached; TEXTURE_STAGES / TEXTURE_FLAGS pass on
   TEXTURE_FROM=/root/models/texture-small TEXTURE_FLAGS="--eval-guidance $1 ${TEXTURE_FLAGS:-}" \
     setsid nohup bash infra/gpu/train_texture.sh "$TEX" > /root/logs/texture.log 2>&1 < /dev/null &
@@ -67,10 +75,14 @@ if [ "$PART" = sample ]; then
     --variants cache --json /root/bench/sample_eager64.json 2>&1 | grep -v '^Loading' | tail -2 \
     | cut -c1-700; save
   [ "${SAMPLE_MFU:-1}" = 1 ] && mfu_bench
+elif [ "$PART" = texture-start ]; then  # detached: session_end.sh waits for it in the next call
+  prepare; texture_prep; texture_bench; rm -f /root/logs/texture.done
+  texture_run setsid nohup > /root/logs/texture.log 2>&1 < /dev/null &
+  echo done > /root/logs/sewinggpt.done  # nothing to train there this time (session_wait.sh waits for both)
+  bash infra/gpu/session_wait.sh "${TEXTURE_WAIT:-520}" | tail -12 | cut -c1-300; save
 elif [ "$PART" = texture ]; then  # in the foreground, packed in the same call
   prepare; texture_prep; texture_bench
-  TEXTURE_FROM=${TEXTURE_FROM-/root/models/texture-small} TEXTURE_JUDGE=/root/models/texture-small/judge.safetensors \
-    TEXTURE_FLAGS="--eval-guidance 2,7.5 ${TEXTURE_FLAGS:-}" bash infra/gpu/train_texture.sh "$TEX" > /root/logs/texture.log 2>&1
+  texture_run > /root/logs/texture.log 2>&1
   grep -E "starting|resuming|warning|error" /root/logs/texture.log | cut -c1-300  # and each stage's last step:
   for st in vae decoders unet; do grep "^\[$st\] step" /root/logs/texture.log | tail -1 | cut -c1-240; done
   bash infra/gpu/texture_out.sh; save
