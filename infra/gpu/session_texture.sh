@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# GPU session, call 2: the texture trainer's caption states (carried gzipped, 4.4 MB), then texture
+# GPU session, call 2: the texture trainer's caption states (carried gzipped, 5.3 MB), then texture
 # training, detached, beside SewingGPT; the carried wheel pieces (STASH_DIR...) are kept outside the
 # checkout for draping.
 #   bash infra/gpu/session_texture.sh MINUTES [STASH_DIR...]

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # On the GPU machine, after a texture run in /root/texrun: pack it into $OUT (texture_unet.tar, texture_rest.tar;
 # its train_state stays behind), print its headline metrics, then time its 512 x 512 set on the card
-# (/root/bench/texture_new.json; TEXTURE_STEPS_ALSO=N times it at N DDIM steps too). Called by session_speed.sh texture and session_end.sh.
+# (/root/bench/texture_new.json; TEXTURE_STEPS_ALSO=N times it at N DDIM steps too). Called by session_speed.sh
+# texture and session_end.sh.
 #   bash infra/gpu/texture_out.sh
 set -uo pipefail
 tar -C /root/texrun -cf "$OUT/texture_unet.tar" unet.safetensors
