@@ -14,8 +14,9 @@ of the particles). Prints a per-category table and writes a JSON report.
 Kernels compile once (about a minute on an empty warp cache); a warm-up drape of the first garment
 (whole, at the benchmark's settings) runs first in each worker and is not counted. ``--workers`` runs
 garments in separate processes (warp's CPU backend uses one core; on CUDA the processes share the GPU,
-each with its own context, started with "spawn" because a forked CUDA context is unusable). ``--rows`` appends every finished garment's row to a JSONL file
-as it finishes (flushed per row), so a run stopped by a time limit keeps what it measured;
+each with its own context, started with "spawn" because a forked CUDA context is unusable). ``--rows``
+appends every finished garment's row to a JSONL file as it finishes (flushed per row), so a run stopped
+by a time limit keeps what it measured;
 ``--skip-baseline`` drops the coarse pass when time is short. Garments go round-robin over the
 categories, so a stopped run has rows of every category; ``--resume`` keeps the rows already in
 ``--rows`` (same pass and mesh) and drapes only the garments they lack, so a second call finishes the set.

@@ -314,15 +314,20 @@ def secondary_for(colour: str) -> tuple[str, ...]:
     return tuple(s for s in options if np.abs(_rgb(s) - rgb).sum() > 0.45) or tuple(options)
 
 
-def caption_vocabulary() -> list[str]:
-    """Every caption the library can emit (finite: the text cache of a GPU run holds all of them)."""
+def labelled_captions() -> list[tuple[str, str, str]]:
+    """(caption, family, primary colour) for every caption the library can emit."""
     out = set()
     for family in FAMILIES.values():
         for colour in family.colours:
             for template in templates_for(family.name, colour):
                 for second in (secondary_for(colour) if "{c2}" in template else ("",)):
-                    out.add(template.format(c=colour, c2=second))
+                    out.add((template.format(c=colour, c2=second), family.name, colour))
     return sorted(out)
+
+
+def caption_vocabulary() -> list[str]:
+    """Every caption the library can emit (finite: the text cache of a GPU run holds all of them)."""
+    return sorted({caption for caption, _, _ in labelled_captions()})
 
 
 def sample_material(seed: int, size: int = 256, *, family: str | None = None, colour: str | None = None,

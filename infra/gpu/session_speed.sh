@@ -51,15 +51,16 @@ texture_bench() {  # the shipped (or carried) texture model's 512 x 512 set
   timeout 90 python3 -m benchmarks.texture --model /root/models/texture-small --devices cuda \
     --text-cache /root/carry/texcache/captions.safetensors --json /root/bench/texture_shipped.json 2>&1 | tail -4; save
 }
-texture_run() {  # from the carried (shipped) weights, or from scratch with an empty TEXTURE_FROM; $@ prefixes it
+texture_run() {  # from the carried (shipped) weights, or from scratch with an empty TEXTURE_FROM, judged at
+  # guidance $1 too; the rest of the arguments prefix the trainer's command (setsid nohup: detached)
+  local guidance=$1; shift
   TEXTURE_FROM=${TEXTURE_FROM-/root/models/texture-small} TEXTURE_JUDGE=/root/models/texture-small/judge.safetensors \
-    TEXTURE_FLAGS="--eval-guidance 2,7.5 ${TEXTURE_FLAGS:-}" "$@" bash infra/gpu/train_texture.sh "$TEX"
+    TEXTURE_FLAGS="--eval-guidance $guidance ${TEXTURE_FLAGS:-}" "$@" bash infra/gpu/train_texture.sh "$TEX"
 }
-texture_start() {  # warm start from the shipped weights, detached; TEXTURE_STAGES / TEXTURE_FLAGS pass on
-  TEXTURE_FROM=/root/models/texture-small TEXTURE_FLAGS="--eval-guidance $1 ${TEXTURE_FLAGS:-}" \
-    setsid nohup bash infra/gpu/train_texture.sh "$TEX" > /root/logs/texture.log 2>&1 < /dev/null &
+texture_start() {  # texture_run detached (session_wait.sh / session_end.sh wait for it); $1: the guidance scales
+  rm -f /root/logs/texture.done
+  texture_run "$1" setsid nohup > /root/logs/texture.log 2>&1 < /dev/null &
   echo done > /root/logs/sewinggpt.done  # nothing to train there this time (session_wait.sh waits for both)
-  sleep 25; tail -3 /root/logs/texture.log | cut -c1-300; save
 }
 if [ "$PART" = sample ]; then
   prepare; cp .carry/prompts/prompts.safetensors /root/carry/ && cd /root/repo; busy
@@ -76,13 +77,11 @@ if [ "$PART" = sample ]; then
     | cut -c1-700; save
   [ "${SAMPLE_MFU:-1}" = 1 ] && mfu_bench
 elif [ "$PART" = texture-start ]; then  # detached: session_end.sh waits for it in the next call
-  prepare; texture_prep; texture_bench; rm -f /root/logs/texture.done
-  texture_run setsid nohup > /root/logs/texture.log 2>&1 < /dev/null &
-  echo done > /root/logs/sewinggpt.done  # nothing to train there this time (session_wait.sh waits for both)
+  prepare; texture_prep; texture_bench; texture_start 2,7.5
   bash infra/gpu/session_wait.sh "${TEXTURE_WAIT:-520}" | tail -12 | cut -c1-300; save
 elif [ "$PART" = texture ]; then  # in the foreground, packed in the same call
   prepare; texture_prep; texture_bench
-  texture_run > /root/logs/texture.log 2>&1
+  texture_run 2,7.5 > /root/logs/texture.log 2>&1
   grep -E "starting|resuming|warning|error" /root/logs/texture.log | cut -c1-300  # and each stage's last step:
   for st in vae decoders unet; do grep "^\[$st\] step" /root/logs/texture.log | tail -1 | cut -c1-240; done
   bash infra/gpu/texture_out.sh; save
@@ -91,6 +90,6 @@ else
   [ -f /root/bench/train_paper.json ] || mfu_bench
   timeout 100 python3 -m benchmarks.train --preset paper small --batch 128 --steps 8 --json /root/bench/train_b128.json \
     2>&1 | tail -2 | cut -c1-400; save
-  texture_bench; texture_start 2,7.5,10
+  texture_bench; texture_start 2,7.5,10; sleep 25; tail -3 /root/logs/texture.log | cut -c1-300; save
 fi
 ls -la "$OUT"

@@ -139,14 +139,8 @@ def test_material_arrays_round_trip():
 def test_every_caption_reads_back_as_its_family_and_colour():
     """Fibre words ("red cotton gingham", "navy wool plaid") must not turn a caption into another family's:
     the prompt reader (the offline fallback and the judge's label reader) names what the caption was drawn for."""
-    from dresscode.texture.materials import FAMILIES, secondary_for, templates_for
+    from dresscode.texture.materials import labelled_captions
 
-    wrong = []
-    for family in FAMILIES.values():
-        for colour in family.colours:
-            for template in templates_for(family.name, colour):
-                for second in (secondary_for(colour) if "{c2}" in template else ("",)):
-                    caption = template.format(c=colour, c2=second)
-                    if parse_prompt(caption) != (family.name, colour):
-                        wrong.append((caption, parse_prompt(caption), family.name, colour))
+    wrong = [(caption, parse_prompt(caption), family, colour) for caption, family, colour in labelled_captions()
+             if parse_prompt(caption) != (family, colour)]
     assert not wrong, wrong[:10]
