@@ -18,6 +18,7 @@ generated maps whose judged family (colour) is the prompt's.
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Iterable, Sequence
 
 import numpy as np
@@ -109,6 +110,20 @@ def prompt_adherence(judge, diffuse_maps: Sequence[np.ndarray], families: Sequen
     diffuse_maps: (H, W, 3) sRGB [0, 1] arrays; families/colours: the prompts' labels (None = not named).
     """
     predicted = judge.predict(diffuse_maps)
-    return {"family_accuracy": accuracy([p["family"] for p in predicted], families),
-            "colour_accuracy": accuracy([p["colour"] for p in predicted], colours),
-            "count": len(diffuse_maps)}
+    fams, cols = [p["family"] for p in predicted], [p["colour"] for p in predicted]
+    return {"family_accuracy": accuracy(fams, families), "colour_accuracy": accuracy(cols, colours),
+            "count": len(diffuse_maps), "by_family": by_family(fams, cols, families, colours)}
+
+
+def by_family(fams: Sequence[str], cols: Sequence[str], families: Sequence[str | None],
+              colours: Sequence[str | None]) -> dict[str, dict]:
+    """Per prompted family: its count, family and colour accuracy, and what the judge saw instead when it
+    saw another family ({predicted family: count}, commonest first): where a model fails, not only how often."""
+    out: dict[str, dict] = {}
+    for family in sorted({f for f in families if f is not None}):
+        rows = [i for i, f in enumerate(families) if f == family]
+        wrong = Counter(fams[i] for i in rows if fams[i] != family)
+        out[family] = {"count": len(rows), "family_accuracy": accuracy([fams[i] for i in rows], [family] * len(rows)),
+                       "colour_accuracy": accuracy([cols[i] for i in rows], [colours[i] for i in rows]),
+                       "seen_as": dict(wrong.most_common())}
+    return out

@@ -180,6 +180,30 @@ def headline(metrics: dict) -> dict:
     return {k: (round(v, 4) if isinstance(v, float) and math.isfinite(v) else v) for k, v in out.items()}
 
 
+def family_table(adherence: dict) -> list[str]:
+    """Markdown lines: per prompted family, the judge's verdict on the generated maps beside its accuracy on the
+    real held-out maps and on their VAE reconstructions (what the latent space leaves the U-Net to find)."""
+    generated = adherence.get("generated", {}).get("by_family")
+    if not generated:
+        return []
+    real = adherence.get("judge_on_real_held_out", {}).get("by_family", {})
+    recon = adherence.get("judge_on_vae_reconstructions", {}).get("by_family", {})
+
+    def pct(row: dict | None, key: str) -> str:
+        value = (row or {}).get(key)
+        return "" if value is None or not math.isfinite(value) else f"{100 * value:.0f}%"
+
+    lines = ["## Prompt adherence by family", "",
+             "| family | prompts | family | colour | judged instead | judge on real | judge on VAE recon. |",
+             "|---|---|---|---|---|---|---|"]
+    for family, row in generated.items():
+        instead = ", ".join(f"{k} {v}" for k, v in row.get("seen_as", {}).items())
+        lines.append(f"| {family} | {row['count']} | {pct(row, 'family_accuracy')} | {pct(row, 'colour_accuracy')} | "
+                     f"{instead} | {pct(real.get(family), 'family_accuracy')} | "
+                     f"{pct(recon.get(family), 'family_accuracy')} |")
+    return lines + [""]
+
+
 def write_model_card(directory: Path, model, metrics: dict) -> Path:
     from dresscode.data.atomic import atomic_write_text
 
@@ -209,5 +233,6 @@ def write_model_card(directory: Path, model, metrics: dict) -> Path:
     lines += ["", "## Metrics", "", "```json", json.dumps(headline(metrics), indent=1), "```", "",
               ("Full numbers: `metrics.json`. Seam ratio: wrap-around seam gradient energy / interior gradient "
                "energy (1.0 = seamless); baselines measured in the same run."), ""]
+    lines += family_table(metrics.get("adherence", {}))
     atomic_write_text(Path(directory) / "model_card.md", "\n".join(lines))
     return Path(directory) / "model_card.md"

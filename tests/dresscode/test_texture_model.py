@@ -180,6 +180,17 @@ def test_reconstruction_metrics_report_the_flat_normal_and_mean_roughness_baseli
     assert m["roughness_mae"] >= m["roughness_mae_own_median"] > 0              # no constant beats the median
 
 
+def test_adherence_by_family_counts_what_the_judge_saw_instead():
+    from dresscode.evaluate.texture_metrics import by_family
+
+    rows = by_family(["satin", "leather", "leather", "twill", "twill"], ["red", "red", "grey", "navy", "navy"],
+                     ["satin", "satin", "satin", "twill", None], ["red", "grey", "grey", "navy", "navy"])
+    assert list(rows) == ["satin", "twill"]                              # unlabelled rows are left out
+    assert rows["satin"]["count"] == 3 and rows["satin"]["family_accuracy"] == pytest.approx(1 / 3)
+    assert rows["satin"]["colour_accuracy"] == pytest.approx(2 / 3) and rows["satin"]["seen_as"] == {"leather": 2}
+    assert rows["twill"] == {"count": 1, "family_accuracy": 1.0, "colour_accuracy": 1.0, "seen_as": {}}
+
+
 def test_checkpoint_round_trip(tmp_path, tiny_model):
     tiny_model.scaling_factor = 0.7
     tiny_model.save(tmp_path, dtype=torch.float32)
@@ -228,6 +239,10 @@ def test_train_end_to_end_then_resume_one_stage(tmp_path):
     assert metrics["tileability"]["untiled_photo_crops"]["median"] > 1.5
     ceiling = metrics["adherence"]["judge_on_vae_reconstructions"]  # what the latent space leaves to find
     assert ceiling["count"] > 0 and 0.0 <= ceiling["family_accuracy"] <= 1.0
+    judged = metrics["adherence"]["generated"]["by_family"]
+    assert sum(row["count"] for row in judged.values()) == metrics["adherence"]["generated"]["count"]
+    card = (run / "model_card.md").read_text()
+    assert "## Prompt adherence by family" in card and all(f"| {family} |" in card for family in judged)
     model = TextureModel.load(run)
     assert model.trained["unet"]["steps"] == 2 and model.scaling_factor != 1.0
     with pytest.raises(Exception, match="already holds"):
