@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# GPU session of one call, for when there is time for only one: what it runs depends on the card that came.
+#   H100: the figures only an H100 gives (the speed aims are stated for one): SewingGPT sampling (session_speed.sh
+#         sample, no MFU) and the shipped texture model's 512 x 512 set.
+#   other: TEXTURE_MINUTES of U-Net training from the shipped texture weights (session_speed.sh texture), packed.
+# Carries .carry/models, .carry/gpu1, .carry/texcache and .carry/prompts (see session_speed.sh).
+#   BENCH_LIMIT=60 bash infra/gpu/session_short.sh TEXTURE_MINUTES
+set -uo pipefail
+TEX=${1:-4}
+if nvidia-smi --query-gpu=name --format=csv,noheader | grep -q H100; then
+  SAMPLE_MFU=0 bash infra/gpu/session_speed.sh sample
+  python3 -m pip install -q --no-index --no-deps --no-compile --target /root/site .carry/gpu1/*.whl
+  gunzip -c .carry/texcache/captions.safetensors.gz > /root/carry/texcache/captions.safetensors
+  cd /root/repo && PYTHONPATH=/root/site:/root/repo HF_HUB_OFFLINE=1 timeout 90 python3 -m benchmarks.texture \
+    --model /root/models/texture-small --devices cuda --text-cache /root/carry/texcache/captions.safetensors \
+    --json /root/bench/texture_shipped.json 2>&1 | tail -4
+  tar -C /root/bench -cf "$OUT/speed_sample.tar" .
+else
+  TEXTURE_PRESET=small-f4 TEXTURE_STAGES=unet TEXTURE_FLAGS="--shares 0,0,1,0 --spectrum-weight 4" \
+    bash infra/gpu/session_speed.sh texture "$TEX"
+fi
