@@ -2,9 +2,11 @@
 # GPU session of one call, for when there is time for only one: what it runs depends on the card that came.
 #   H100: the figures only an H100 gives (the speed aims are stated for one): SewingGPT sampling (session_speed.sh
 #         sample, no MFU) and the shipped texture model's 512 x 512 set.
-#   other: TEXTURE_MINUTES of U-Net training from the shipped texture weights (session_speed.sh texture), packed.
+#   other: TEXTURE_MINUTES of U-Net training from the shipped texture weights (session_speed.sh texture), packed;
+#         with TEXTURE_MINUTES 0 (too little time to train) the paper preset's training MFU, compiled with
+#         max-autotune (its GEMMs' epilogues fused), instead.
 # Carries .carry/models, .carry/gpu1, .carry/texcache and .carry/prompts (see session_speed.sh).
-#   BENCH_LIMIT=60 bash infra/gpu/session_short.sh TEXTURE_MINUTES
+#   BENCH_LIMIT=60 MFU_LIMIT=200 bash infra/gpu/session_short.sh TEXTURE_MINUTES
 set -uo pipefail
 TEX=${1:-4}
 if nvidia-smi --query-gpu=name --format=csv,noheader | grep -q H100; then
@@ -15,6 +17,11 @@ if nvidia-smi --query-gpu=name --format=csv,noheader | grep -q H100; then
     --model /root/models/texture-small --devices cuda --text-cache /root/carry/texcache/captions.safetensors \
     --json /root/bench/texture_shipped.json 2>&1 | tail -4
   tar -C /root/bench -cf "$OUT/speed_sample.tar" .
+elif [ "$TEX" = 0 ]; then
+  mkdir -p /root/bench && nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee /root/bench/card.txt
+  PYTHONPATH=$PWD timeout "${MFU_LIMIT:-200}" python3 -m benchmarks.train --preset paper --batch 128 --steps 6 --warmup 3 \
+    --compile --dropout 0 --compile-mode max-autotune-no-cudagraphs --json /root/bench/train_paper_autotune.json 2>&1 | tail -3
+  tar -C /root/bench -cf "$OUT/speed_mfu.tar" .
 else
   TEXTURE_PRESET=small-f4 TEXTURE_STAGES=unet TEXTURE_FLAGS="--shares 0,0,1,0 --spectrum-weight 4" \
     bash infra/gpu/session_speed.sh texture "$TEX"

@@ -7,7 +7,7 @@
 #            benchmark's prompt states, `python -m benchmarks.sample --write-text-cache .carry/prompts/prompts.safetensors`).
 #            SewingGPT sampling with CUDA graphs against the eager cached sampler at batch 1, the graphs at 64
 #            and 256, the eager sampler at 64; then training throughput and MFU of the paper preset, compiled,
-#            with its costliest kernels (SAMPLE_MFU=0 leaves it out; MFU_ARGS: other shapes or settings).
+#            with its costliest kernels (SAMPLE_MFU=0 leaves it out).
 #   texture: carries .carry/models (or finds the weights in /root/models from an earlier call), .carry/gpu1
 #            (diffusers) and .carry/texcache. The shipped texture model's
 #            512 x 512 set; the texture model warm-started from it for TEXTURE_MINUTES in the foreground,
@@ -44,9 +44,8 @@ texture_prep() {  # diffusers for the texture model, its caption states
   cd /root/repo
 }
 mfu_bench() {
-  # MFU_ARGS replaces the measured shapes and settings (e.g. --preset paper --variant 24x512x4x2048 --batch 128)
-  timeout $((LIMIT + 60)) python3 -m benchmarks.train ${MFU_ARGS:---preset paper --batch 64 --steps 8 --compile --profile 12} \
-    --json /root/bench/train_paper.json 2>&1 | tail -4 | cut -c1-900; save
+  timeout $((LIMIT + 60)) python3 -m benchmarks.train --preset paper --batch 64 --steps 8 --compile --profile 12 \
+    --json /root/bench/train_paper.json 2>&1 | tail -3 | cut -c1-900; save
 }
 texture_bench() {  # the shipped (or carried) texture model's 512 x 512 set
   timeout 90 python3 -m benchmarks.texture --model /root/models/texture-small --devices cuda \
