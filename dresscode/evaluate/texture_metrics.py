@@ -104,15 +104,20 @@ def accuracy(predicted: Sequence[str], expected: Sequence[str | None]) -> float:
 
 
 def prompt_adherence(judge, diffuse_maps: Sequence[np.ndarray], families: Sequence[str | None],
-                     colours: Sequence[str | None]) -> dict[str, float]:
+                     colours: Sequence[str | None]) -> dict:
     """Family and colour accuracy of ``judge`` (a ``dresscode.texture.judge.Judge``) on generated maps.
 
     diffuse_maps: (H, W, 3) sRGB [0, 1] arrays; families/colours: the prompts' labels (None = not named).
     """
     predicted = judge.predict(diffuse_maps)
-    fams, cols = [p["family"] for p in predicted], [p["colour"] for p in predicted]
+    return judged([p["family"] for p in predicted], [p["colour"] for p in predicted], families, colours)
+
+
+def judged(fams: Sequence[str], cols: Sequence[str], families: Sequence[str | None],
+           colours: Sequence[str | None]) -> dict:
+    """The judge's predicted families and colours scored against the labels: accuracies, count, ``by_family``."""
     return {"family_accuracy": accuracy(fams, families), "colour_accuracy": accuracy(cols, colours),
-            "count": len(diffuse_maps), "by_family": by_family(fams, cols, families, colours)}
+            "count": len(fams), "by_family": by_family(fams, cols, families, colours)}
 
 
 def by_family(fams: Sequence[str], cols: Sequence[str], families: Sequence[str | None],

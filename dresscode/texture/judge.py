@@ -133,9 +133,9 @@ def train_judge(pool, *, seconds: float = 60.0, max_steps: int = 3000, batch_siz
 
 
 @torch.no_grad()
-def judge_accuracy(judge: Judge, pool, *, batch_size: int = 64) -> dict[str, float]:
+def judge_accuracy(judge: Judge, pool, *, batch_size: int = 64) -> dict:
     """The judge's family and colour accuracy on every map of ``pool`` (full maps, not crops)."""
-    from dresscode.evaluate.texture_metrics import by_family
+    from dresscode.evaluate.texture_metrics import judged
     from dresscode.texture.data import split_maps
 
     fams, cols = [], []
@@ -144,7 +144,4 @@ def judge_accuracy(judge: Judge, pool, *, batch_size: int = 64) -> dict[str, flo
         pred = judge.predict(split_maps(pool.maps[rows].float())["diffuse"])
         fams += [p["family"] for p in pred]
         cols += [p["colour"] for p in pred]
-    hits_f = sum(f == e for f, e in zip(fams, pool.families))
-    hits_c = sum(c == e for c, e in zip(cols, pool.colours))
-    return {"family_accuracy": hits_f / len(pool), "colour_accuracy": hits_c / len(pool), "count": len(pool),
-            "by_family": by_family(fams, cols, pool.families, pool.colours)}
+    return judged(fams, cols, pool.families, pool.colours)

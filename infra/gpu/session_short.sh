@@ -11,12 +11,7 @@ set -uo pipefail
 TEX=${1:-4}
 if nvidia-smi --query-gpu=name --format=csv,noheader | grep -q H100; then
   SAMPLE_MFU=0 bash infra/gpu/session_speed.sh sample
-  python3 -m pip install -q --no-index --no-deps --no-compile --target /root/site .carry/gpu1/*.whl
-  gunzip -c .carry/texcache/captions.safetensors.gz > /root/carry/texcache/captions.safetensors
-  cd /root/repo && PYTHONPATH=/root/site:/root/repo HF_HUB_OFFLINE=1 timeout 90 python3 -m benchmarks.texture \
-    --model /root/models/texture-small --devices cuda --text-cache /root/carry/texcache/captions.safetensors \
-    --json /root/bench/texture_shipped.json 2>&1 | tail -4
-  tar -C /root/bench -cf "$OUT/speed_sample.tar" .
+  bash infra/gpu/session_speed.sh texture-bench
 elif [ "$TEX" = 0 ]; then
   mkdir -p /root/bench && nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee /root/bench/card.txt
   PYTHONPATH=$PWD timeout "${MFU_LIMIT:-200}" python3 -m benchmarks.train --preset paper --batch 128 --steps 6 --warmup 3 \

@@ -13,6 +13,7 @@
 #            512 x 512 set; the texture model warm-started from it for TEXTURE_MINUTES in the foreground,
 #            judged at guidance 2, 4 (its config) and 7.5; packed into $OUT (texture_unet.tar, texture_rest.tar);
 #            the new model's 512 x 512 set.
+#   texture-bench: carries as texture; the shipped texture model's 512 x 512 set alone.
 #   texture-start: carries as texture; the same run detached, for longer than one call: waits at most
 #            TEXTURE_WAIT s (default 520) printing its progress; `session_end.sh SECONDS` in the next call waits
 #            for the rest, packs it and times its 512 x 512 set.
@@ -27,7 +28,7 @@
 # TEXTURE_STAGES (default decoders,unet), TEXTURE_FLAGS and TEXTURE_PRESET pass on to train_texture.sh; an empty
 # TEXTURE_FROM= trains from scratch (another preset), judged by the shipped model's judge.
 set -uo pipefail
-PART=${1:?sample, texture, texture-start or train}; TEX=${2:-9}; LIMIT=${BENCH_LIMIT:-150}
+PART=${1:?sample, texture, texture-bench, texture-start or train}; TEX=${2:-9}; LIMIT=${BENCH_LIMIT:-150}
 mkdir -p /root/site /root/carry/texcache /root/logs /root/stash /root/bench /root/models
 export PYTHONPATH=/root/site:/root/repo PYTHONUNBUFFERED=1 HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1
 save() { cp /root/logs/*.log /root/bench/ 2>/dev/null; tar -C /root/bench -cf "$OUT/speed_$PART.tar" .; }
@@ -79,6 +80,8 @@ if [ "$PART" = sample ]; then
 elif [ "$PART" = texture-start ]; then  # detached: session_end.sh waits for it in the next call
   prepare; texture_prep; texture_bench; texture_start 2,7.5
   bash infra/gpu/session_wait.sh "${TEXTURE_WAIT:-520}" | tail -12 | cut -c1-300; save
+elif [ "$PART" = texture-bench ]; then  # the shipped texture model's 512 x 512 set alone
+  prepare; texture_prep; texture_bench
 elif [ "$PART" = texture ]; then  # in the foreground, packed in the same call
   prepare; texture_prep; texture_bench
   texture_run 2,7.5 > /root/logs/texture.log 2>&1
