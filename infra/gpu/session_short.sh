@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # GPU session of one call, for when there is time for only one: what it runs depends on the card that came.
 #   H100: the figures only an H100 gives (the speed aims are stated for one): SewingGPT sampling (session_speed.sh
-#         sample, no MFU) and the shipped texture model's 512 x 512 set.
+#         sample, no MFU), the shipped texture model's 512 x 512 set, then training MFU (compiled, dropout 0) of the
+#         12 x 1024 variant that passed 40% on an H200 and of the paper preset at batch 128, a process each.
 #   other: TEXTURE_MINUTES of U-Net training from the shipped texture weights (session_speed.sh texture), packed;
 #         with TEXTURE_MINUTES 0 (too little time to train) the paper preset's training MFU, compiled with
 #         max-autotune (its GEMMs' epilogues fused), instead.
@@ -12,6 +13,12 @@ TEX=${1:-4}
 if nvidia-smi --query-gpu=name --format=csv,noheader | grep -q H100; then
   SAMPLE_MFU=0 bash infra/gpu/session_speed.sh sample
   bash infra/gpu/session_speed.sh texture-bench
+  for run in "--preset --variant 12x1024x16x4096 --batch 64" "--preset paper --batch 128"; do
+    name=$(echo "$run" | tr -c 'a-z0-9\n' _ | tr -s _)
+    PYTHONPATH=$PWD timeout "${MFU_LIMIT:-200}" python3 -m benchmarks.train $run --steps 6 --warmup 3 --compile --dropout 0 \
+      --json "/root/bench/train_h100$name.json" 2>&1 | tail -3 | cut -c1-600
+    tar -C /root/bench -cf "$OUT/speed_mfu.tar" .
+  done
 elif [ "$TEX" = 0 ]; then
   mkdir -p /root/bench && nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee /root/bench/card.txt
   PYTHONPATH=$PWD timeout "${MFU_LIMIT:-200}" python3 -m benchmarks.train --preset paper --batch 128 --steps 6 --warmup 3 \
