@@ -96,7 +96,8 @@ def evaluate_model(model, conditioner, judge, pool, *, prompts: int = 42, size: 
     generated = generate(model, conditioner, captions, size=size, steps=steps, seed=seed, batch_size=8)
     seconds = time.time() - started
     metrics = {"reconstruction": reconstruction_metrics(model, pool),
-               "generation": {"prompts": len(captions), "size": size, "seconds_per_material": seconds / max(len(captions), 1)},
+               "generation": {"prompts": len(captions), "size": size, "steps": steps or model.config.sample_steps,
+                              "seconds_per_material": seconds / max(len(captions), 1)},
                "tileability": {"generated": _seams(generated)}}
     zero = copy.deepcopy(model)
     for module in zero.parts.values():
@@ -143,7 +144,8 @@ def evaluate_run(session) -> dict:
     judge = Judge.load(judge_path, device=session.device) if judge_path.is_file() else None
     metrics, generated = evaluate_model(session.model, session.conditioner, judge, session.pools["eval"],
                                         prompts=session.train.eval_prompts, size=session.train.eval_size,
-                                        seed=session.train.seed, guidances=session.train.eval_guidance)
+                                        seed=session.train.seed, guidances=session.train.eval_guidance,
+                                        steps=session.train.eval_steps or None)
     metrics["hardware"] = {"device": str(session.device), "name": _device_name(session.device)}
     atomic_write_text(session.out / "metrics.json", json.dumps(metrics, indent=2))
     try:

@@ -83,6 +83,7 @@ class TrainConfig:
     eval_prompts: int = 42                 # generated maps judged at the end (0 = no evaluation)
     eval_size: int = 256
     eval_guidance: tuple[float, ...] = ()  # more guidance scales judged at the end (a sweep; the config's is always)
+    eval_steps: int = 0                    # DDIM steps of the evaluation's generations (0 = the model's sample_steps)
     text_cache: str = ""                   # write_text_cache file used instead of the text encoder
     device: str = "auto"
 
@@ -373,6 +374,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-prompts", type=int, help="generated maps judged at the end (0 = none)")
     p.add_argument("--evaluate", action="store_true", help="only evaluate the model saved in --out (metrics.json, "
                    "samples.png, model card), e.g. with --eval-guidance")
+    p.add_argument("--eval-steps", type=int, help="DDIM steps of the evaluation's generations (default: the model's)")
     p.add_argument("--eval-guidance", default="", help="comma-separated guidance scales also judged at the end")
     p.add_argument("--spectrum-weight", type=float, help="VAE: weight of the spectrum L1 loss (default 0)")
     p.add_argument("--batch-unet", type=int)
@@ -407,7 +409,7 @@ def main(argv: list[str] | None = None) -> int:
             options["eval_prompts"] = args.eval_prompts
         if args.eval_guidance:
             options["eval_guidance"] = tuple(float(g) for g in args.eval_guidance.split(","))
-        for name in ("spectrum_weight", "batch_unet", "batch_vae", "crop_vae"):
+        for name in ("eval_steps", "spectrum_weight", "batch_unet", "batch_vae", "crop_vae"):
             if getattr(args, name) is not None:
                 options[name] = getattr(args, name)
         if args.shares:

@@ -251,8 +251,9 @@ def test_train_end_to_end_then_resume_one_stage(tmp_path):
     assert again["unet"]["steps"] == 4                                 # continued from its train state
     from dresscode.texture.train import main
 
-    assert main(["--out", str(run), "--preset", "tiny", "--evaluate", "--eval-guidance", "1.5"]) == 0  # evaluation alone
-    assert set(json.loads((run / "metrics.json").read_text())["adherence"]["by_guidance"]) == {"1.5"}
+    assert main(["--out", str(run), "--preset", "tiny", "--evaluate", "--eval-guidance", "1.5", "--eval-steps", "3"]) == 0
+    evaluated = json.loads((run / "metrics.json").read_text())  # evaluation alone, at 3 DDIM steps
+    assert set(evaluated["adherence"]["by_guidance"]) == {"1.5"} and evaluated["generation"]["steps"] == 3
     card = (run / "model_card.md").read_text()
     assert "| unet |" in card and "Metrics" in card
 
