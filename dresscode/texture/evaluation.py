@@ -106,14 +106,14 @@ def evaluate_model(model, conditioner, judge, pool, *, prompts: int = 42, size: 
     metrics["tileability"]["zero_padded_same_model"] = _seams(flat)
     metrics["tileability"]["untiled_photo_crops"] = untiled_baseline(size, 32, seed=seed)
     if judge is not None:
-        def judged(materials):
+        def adherence_of(materials):
             return prompt_adherence(judge, [m.diffuse for m in materials], [pool.families[i] for i in rows],
                                     [pool.colours[i] for i in rows])
 
-        metrics["adherence"] = {"generated": judged(generated), "judge_on_real_held_out": judge_accuracy(judge, pool),
+        metrics["adherence"] = {"generated": adherence_of(generated), "judge_on_real_held_out": judge_accuracy(judge, pool),
                                 "judge_on_vae_reconstructions": judged_reconstructions(model, judge, pool),
                                 "guidance": model.config.guidance}
-        sweep = {str(g): judged(generate(model, conditioner, captions, size=size, steps=steps, seed=seed,
+        sweep = {str(g): adherence_of(generate(model, conditioner, captions, size=size, steps=steps, seed=seed,
                                          batch_size=8, guidance=g)) for g in guidances}
         if sweep:
             metrics["adherence"]["by_guidance"] = sweep

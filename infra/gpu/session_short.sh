@@ -10,20 +10,21 @@
 #   BENCH_LIMIT=60 MFU_LIMIT=200 bash infra/gpu/session_short.sh TEXTURE_MINUTES
 set -uo pipefail
 TEX=${1:-4}
+mkdir -p /root/bench
+mfu() {  # NAME BENCHMARK_ARGS...: training MFU, compiled, dropout 0, at most MFU_LIMIT s; saved in speed_mfu.tar
+  local name=$1; shift
+  PYTHONPATH=$PWD timeout "${MFU_LIMIT:-200}" python3 -m benchmarks.train "$@" --steps 6 --warmup 3 --compile --dropout 0 \
+    --json "/root/bench/$name.json" 2>&1 | tail -3 | cut -c1-600
+  tar -C /root/bench -cf "$OUT/speed_mfu.tar" .
+}
 if nvidia-smi --query-gpu=name --format=csv,noheader | grep -q H100; then
   SAMPLE_MFU=0 bash infra/gpu/session_speed.sh sample
   bash infra/gpu/session_speed.sh texture-bench
-  for run in "--preset --variant 12x1024x16x4096 --batch 64" "--preset paper --batch 128"; do
-    name=$(echo "$run" | tr -c 'a-z0-9\n' _ | tr -s _)
-    PYTHONPATH=$PWD timeout "${MFU_LIMIT:-200}" python3 -m benchmarks.train $run --steps 6 --warmup 3 --compile --dropout 0 \
-      --json "/root/bench/train_h100$name.json" 2>&1 | tail -3 | cut -c1-600
-    tar -C /root/bench -cf "$OUT/speed_mfu.tar" .
-  done
+  mfu train_h100_wide --preset --variant 12x1024x16x4096 --batch 64
+  mfu train_h100_paper --preset paper --batch 128
 elif [ "$TEX" = 0 ]; then
-  mkdir -p /root/bench && nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee /root/bench/card.txt
-  PYTHONPATH=$PWD timeout "${MFU_LIMIT:-200}" python3 -m benchmarks.train --preset paper --batch 128 --steps 6 --warmup 3 \
-    --compile --dropout 0 --compile-mode max-autotune-no-cudagraphs --json /root/bench/train_paper_autotune.json 2>&1 | tail -3
-  tar -C /root/bench -cf "$OUT/speed_mfu.tar" .
+  nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee /root/bench/card.txt
+  mfu train_paper_autotune --preset paper --batch 128 --compile-mode max-autotune-no-cudagraphs
 else
   TEXTURE_PRESET=small-f4 TEXTURE_STAGES=unet TEXTURE_FLAGS="--shares 0,0,1,0 --spectrum-weight 4" \
     bash infra/gpu/session_speed.sh texture "$TEX"
