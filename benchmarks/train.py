@@ -9,11 +9,13 @@ MFU = FLOPs/s / peak (H100 SXM bf16 dense: 989 TFLOP/s; ``--peak`` for other car
     python -m benchmarks.train --preset small paper --batch 64 --length 717 [--compile]
     python -m benchmarks.train --preset paper --batch 64 128 --compile --compile-mode max-autotune-no-cudagraphs --profile 12
     python -m benchmarks.train --variant 8x224x4x896 --variant 6x256x4x1024     (layers x d x heads x ffn)
+    python -m benchmarks.train --preset paper --batch 128 --compile --dropout 0 --attention auto cudnn
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import sys
 import time
@@ -22,7 +24,7 @@ from pathlib import Path
 import torch
 import torch.nn.functional as F
 
-from dresscode.sewinggpt.model import SewingGPT, preset
+from dresscode.sewinggpt.model import ATTENTION_KERNELS, SewingGPT, attention_kernel, preset
 from dresscode.sewinggpt.train import TrainConfig, decision_mask, make_optimizer
 from dresscode.tokens import format as TF
 
@@ -42,7 +44,30 @@ def synthetic_batch(batch: int, length: int, device) -> tuple[torch.Tensor, torc
 
 
 def measure(config, *, batch: int, length: int, steps: int, warmup: int, device, compile: bool,
-            text_length: int, encoder=None, compile_mode: str | None = None, profile: int = 0) -> dict:
+            text_length: int, encoder=None, compile_mode: str | None = None, profile: int = 0,
+            attention: str = "auto") -> dict:
+    with attention_kernel(attention):  # before compiling: the kernel is chosen when the graph is traced
+        return {**_measure(config, batch=batch, length=length, steps=steps, warmup=warmup, device=device,
+                           compile=compile, text_length=text_length, encoder=encoder, compile_mode=compile_mode,
+                           profile=profile), "attention": attention,
+                "attention_used": chosen_kernel(config, batch, length, device)}
+
+
+def chosen_kernel(config, batch: int, length: int, device) -> str | None:
+    """The kernel torch picks for the causal self-attention's shape under the preference in force (bf16 on
+    CUDA): the check that a preference took effect. None where torch does not say."""
+    dtype = torch.bfloat16 if device.type == "cuda" else torch.float32
+    q = torch.empty(batch, config.n_head, length, config.n_embd // config.n_head, device=device, dtype=dtype)
+    try:
+        from torch.nn.attention import SDPBackend
+
+        return SDPBackend(torch._fused_sdp_choice(q, q, q, is_causal=True)).name.lower()
+    except (AttributeError, RuntimeError, ValueError):
+        return None
+
+
+def _measure(config, *, batch: int, length: int, steps: int, warmup: int, device, compile: bool,
+             text_length: int, encoder, compile_mode: str | None, profile: int) -> dict:
     torch.manual_seed(0)
     model = SewingGPT(config).to(device)
     optimizer = make_optimizer(model, TrainConfig(), device)
@@ -128,6 +153,8 @@ def main(argv=None) -> int:
     p.add_argument("--threads", type=int, default=2, help="CPU threads")
     p.add_argument("--compile", action="store_true", help="also measure torch.compile")
     p.add_argument("--compile-mode", help="torch.compile mode, e.g. max-autotune-no-cudagraphs (default: default)")
+    p.add_argument("--attention", nargs="+", default=["auto"], choices=ATTENTION_KERNELS,
+                   help="attention kernel(s) tried first, each measured (auto: torch's order; cudnn: Hopper's fastest)")
     p.add_argument("--dropout", type=float, help="override the presets' dropout (the paper preset: 0.1)")
     p.add_argument("--profile", type=int, default=0, metavar="N", help="list the N costliest kernels of a step")
     p.add_argument("--text-encoder", help="run this frozen text encoder each step too (e.g. minilm)")
@@ -157,19 +184,20 @@ def main(argv=None) -> int:
     print(f"device: {name}; batch {args.batch} x length {args.length}; text encoder: {args.text_encoder or 'none'}")
     rows = []
     for label, config in configs:
-        for batch in args.batch:
-            for compiled in ([False, True] if args.compile else [False]):
-                row = {"config": label, **measure(config, batch=batch, length=args.length, steps=args.steps,
-                                                   warmup=args.warmup, device=device, compile=compiled,
-                                                   text_length=args.text_length, encoder=encoder,
-                                                   compile_mode=args.compile_mode, profile=args.profile)}
-                rows.append(row)
-                print(json.dumps(row), flush=True)
-                if device.type == "cuda":
-                    torch.cuda.empty_cache()
-                    torch.cuda.reset_peak_memory_stats(device)
-    if args.json:
-        args.json.write_text(json.dumps({"device": name, "rows": rows}, indent=1))
+        for batch, attention, compiled in itertools.product(args.batch, args.attention,
+                                                            [False, True] if args.compile else [False]):
+            row = {"config": label, **measure(config, batch=batch, length=args.length, steps=args.steps,
+                                               warmup=args.warmup, device=device, compile=compiled,
+                                               text_length=args.text_length, encoder=encoder,
+                                               compile_mode=args.compile_mode, profile=args.profile,
+                                               attention=attention)}
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+            if args.json:  # after each row: a run cut short by a time limit keeps what it measured
+                args.json.write_text(json.dumps({"device": name, "rows": rows}, indent=1))
+            if device.type == "cuda":
+                torch.cuda.empty_cache()
+                torch.cuda.reset_peak_memory_stats(device)
     return 0
 
 

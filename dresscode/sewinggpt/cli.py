@@ -99,7 +99,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     tokens = resolve_tokens(args.tokens_dir)  # a clear error before any orchestration starts
     changes = {k: v for k, v in {"preset": args.preset, "minutes": args.minutes, "total_minutes": args.total_minutes,
                                   "steps": args.steps, "batch_size": args.batch_size, "lr": args.lr,
-                                  "device": args.device, "compile": args.compile, "text_encoder": args.text_encoder,
+                                  "device": args.device, "compile": args.compile, "attention": args.attention,
+                                  "text_encoder": args.text_encoder,
                                   "seed": args.seed}.items() if v is not None}
     config = replace(TrainConfig(), **changes)
     if not (config.minutes or config.steps):
@@ -172,6 +173,8 @@ def add_sewinggpt_parsers(subparsers, *, train_subparsers=None) -> None:
     p.add_argument("--device", help="auto, cpu or cuda")
     p.add_argument("--text-encoder", help="text encoder name (default minilm)")
     p.add_argument("--compile", action="store_true", default=None)
+    p.add_argument("--attention", metavar="KERNEL", help="attention kernel tried first: auto (torch's order, "
+                   "the default), cudnn (faster on Hopper cards), flash, efficient or math")
     p.add_argument("--seed", type=int)
     p.add_argument("--nproc", type=int, default=1, help="processes (GPUs) for DDP through torchrun")
     p.add_argument("--resume", action="store_true", help="go on from RUN_DIR/resume")

@@ -19,6 +19,7 @@ tensor, a fixed span of the cache attended to), which :mod:`dresscode.sewinggpt.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import asdict, dataclass, replace
 
@@ -68,6 +69,29 @@ class TripleEmbedding(nn.Module):
 
 
 # --- attention -----------------------------------------------------------------------------------
+
+
+ATTENTION_KERNELS = ("auto", "cudnn", "flash", "efficient", "math")
+
+
+def attention_kernel(name: str = "auto"):
+    """A context in which ``scaled_dot_product_attention`` tries ``name``'s kernel first.
+
+    A preference, not a restriction: a shape the kernel cannot serve (a device without it, a mask it does
+    not take) falls back in torch's own order. "auto" leaves torch's order, which puts flash attention
+    first; on Hopper cards cuDNN's kernels are the faster ones for training shapes. Enter it before
+    ``torch.compile`` traces the model: the kernel is chosen when the graph is traced.
+    """
+    if name not in ATTENTION_KERNELS:
+        raise ValueError(f"attention kernel {name!r}: choose one of {', '.join(ATTENTION_KERNELS)}")
+    if name == "auto":
+        return contextlib.nullcontext()
+    from torch.nn.attention import SDPBackend, sdpa_kernel
+
+    kernels = {"cudnn": SDPBackend.CUDNN_ATTENTION, "flash": SDPBackend.FLASH_ATTENTION,
+               "efficient": SDPBackend.EFFICIENT_ATTENTION, "math": SDPBackend.MATH}
+    first = kernels[name]
+    return sdpa_kernel([first, *(k for k in kernels.values() if k != first)], set_priority=True)
 
 
 class KVCache:

@@ -35,7 +35,7 @@ import torch
 import torch.nn.functional as F
 
 from dresscode.sewinggpt import checkpoint as ckpt
-from dresscode.sewinggpt.model import SewingGPT, preset
+from dresscode.sewinggpt.model import ATTENTION_KERNELS, SewingGPT, attention_kernel, preset
 from dresscode.tokens.format import E_OFF, PAD, PANEL_EDGE, PANEL_TOKENS, R_OFF, TOKEN_FORMAT_VERSION, VOCAB_SIZE
 
 
@@ -62,6 +62,7 @@ class TrainConfig:
     seed: int = 0
     device: str = "auto"              # auto / cpu / cuda
     compile: bool = False             # torch.compile the model (CUDA)
+    attention: str = "auto"           # the attention kernel tried first (model.ATTENTION_KERNELS; cudnn on Hopper)
     text_encoder: str = "minilm"      # dresscode.text name, or "hashing[:dim]" (tests)
     workers: int = 2                  # DataLoader workers per process
     bucket_batches: int = 64          # length-sorting window of the loader, in batches
@@ -69,6 +70,10 @@ class TrainConfig:
     record_ids: bool = False          # write the garment ids each process trained on (tests)
     model_overrides: dict = field(default_factory=dict)  # SewingGPTConfig fields to change (tests, sweeps)
     init: str | None = None           # start from this model folder's weights (its architecture, a new schedule)
+
+    def __post_init__(self):
+        if self.attention not in ATTENTION_KERNELS:
+            raise ValueError(f"attention {self.attention!r}: choose one of {', '.join(ATTENTION_KERNELS)}")
 
     def model_config(self, text_dim: int):
         changes = {**self.model_overrides, **({} if self.dropout is None else {"dropout": self.dropout})}
@@ -330,6 +335,11 @@ def train(tokens_dir, out, config: TrainConfig, *, resume: bool = False) -> dict
     """Train until the chunk's minutes, the schedule's end or its steps; returns the summary."""
     if not (config.minutes or config.steps):
         raise ValueError("give a time budget (--minutes) or a number of steps (--steps)")
+    with attention_kernel(config.attention):  # entered before anything is traced (torch.compile)
+        return _train(tokens_dir, out, config, resume=resume)
+
+
+def _train(tokens_dir, out, config: TrainConfig, *, resume: bool) -> dict:
     run = setup(tokens_dir, out, config, resume=resume)
     chunk_start = time.time()
     base_seconds = run.state["trained_seconds"]

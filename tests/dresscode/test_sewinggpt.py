@@ -15,7 +15,7 @@ import pytest
 import torch
 
 from dresscode.sewinggpt import checkpoint as ckpt
-from dresscode.sewinggpt.model import PRESETS, SewingGPT, preset
+from dresscode.sewinggpt.model import ATTENTION_KERNELS, PRESETS, SewingGPT, attention_kernel, preset
 from dresscode.sewinggpt.sample import Grammar, PatternSampler, SampleConfig
 from dresscode.sewinggpt.train import TrainConfig, decision_mask, launch, train
 from dresscode.tokens import format as F
@@ -107,6 +107,28 @@ def test_kv_cache_matches_the_full_forward():
         parts.append(model.decode(idx[:, 20:], memory, cache))          # a run of forced tokens at once
     assert cache.length == 30
     torch.testing.assert_close(torch.cat(parts, 1), full, atol=1e-5, rtol=1e-4)
+
+
+FIRST = {"cudnn": "CUDNN_ATTENTION", "flash": "FLASH_ATTENTION", "efficient": "EFFICIENT_ATTENTION", "math": "MATH"}
+
+
+def test_an_attention_kernel_preference_changes_no_result_and_is_undone_on_exit():
+    from torch.nn.attention import SDPBackend
+
+    model, idx, states, mask = tiny_decoder()
+    order = torch._C._get_sdp_priority_order()
+    with torch.no_grad():
+        auto = model(idx, states, mask)
+        for name in ATTENTION_KERNELS:
+            with attention_kernel(name):
+                torch.testing.assert_close(model(idx, states, mask), auto, atol=1e-5, rtol=1e-4)
+                if name != "auto":  # the named kernel is tried first
+                    assert torch._C._get_sdp_priority_order()[0] == int(getattr(SDPBackend, FIRST[name]))
+            assert torch._C._get_sdp_priority_order() == order
+    with pytest.raises(ValueError, match="attention kernel 'fast'"):
+        attention_kernel("fast")
+    with pytest.raises(ValueError, match="attention 'fast'"):
+        TrainConfig(attention="fast")
 
 
 def test_fixed_shape_step_matches_the_dynamic_cache():
