@@ -7,6 +7,7 @@ photo crops. One warm-up generation per device is not timed.
 
     .venv/bin/python -m benchmarks.texture [--model models/texture-small] [--size 512] [--count 2]
     python -m benchmarks.texture --model DIR --text-cache captions.safetensors   # a GPU box without MiniLM
+    python -m benchmarks.texture --devices cuda --precision float32 bfloat16   # each timed; maps compared to float32
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from dresscode.evaluate.texture_metrics import (
@@ -29,7 +31,7 @@ from dresscode.texture.circular import make_zero_padded
 from dresscode.texture.conditioning import make_conditioner
 from dresscode.texture.materials import caption_vocabulary, sample_material
 from dresscode.texture.model import PRESETS, TextureModel
-from dresscode.texture.sample import generate
+from dresscode.texture.sample import PRECISIONS, generate
 
 DEFAULT_MODEL = Path(__file__).resolve().parents[1] / "models" / "texture-small"
 PROMPTS = ["navy blue denim twill", "red and white gingham", "brown pebbled leather", "forest green rib knit",
@@ -48,17 +50,31 @@ def load(model_dir: Path | None, device: str, text_cache: str | None):
     return model, make_conditioner(spec, device=device, cache=text_cache), source
 
 
-def time_model(model, conditioner, prompts, *, size: int, steps: int) -> tuple[float, list]:
-    generate(model, conditioner, prompts[:1], size=min(size, 128), steps=2)          # warm-up
-    if model.device.type == "cuda":
-        torch.cuda.synchronize()
-    started = time.perf_counter()
-    out = []
+def time_model(model, conditioner, prompts, *, size: int, steps: int,
+               precisions: tuple[str, ...] = ("float32",)) -> dict[str, tuple[float, list]]:
+    """{precision: (seconds per set, materials)}; with several precisions each prompt is made in each in turn
+    (interleaved), so that a shared machine's drift in speed falls on all of them alike."""
+    for precision in precisions:  # warm-up
+        generate(model, conditioner, prompts[:1], size=min(size, 128), steps=2, precision=precision)
+    seconds = dict.fromkeys(precisions, 0.0)
+    made: dict[str, list] = {p: [] for p in precisions}
     for k, prompt in enumerate(prompts):
-        out += generate(model, conditioner, [prompt], size=size, steps=steps, seed=k)
-    if model.device.type == "cuda":
-        torch.cuda.synchronize()
-    return (time.perf_counter() - started) / len(prompts), out
+        for precision in precisions:
+            if model.device.type == "cuda":
+                torch.cuda.synchronize()
+            started = time.perf_counter()
+            made[precision] += generate(model, conditioner, [prompt], size=size, steps=steps, seed=k,
+                                        precision=precision)
+            if model.device.type == "cuda":
+                torch.cuda.synchronize()
+            seconds[precision] += time.perf_counter() - started
+    return {p: (seconds[p] / len(prompts), made[p]) for p in precisions}
+
+
+def map_difference(made, reference) -> dict[str, float]:
+    """Mean absolute difference per map between two sets made from the same prompts and seeds."""
+    return {name: float(np.mean([np.abs(getattr(a, name) - getattr(b, name)).mean() for a, b in zip(made, reference)]))
+            for name in ("diffuse", "normal", "roughness")}
 
 
 def procedural_baseline(size: int, count: int) -> float:
@@ -75,6 +91,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--count", type=int, default=2, help="material sets timed per device")
     ap.add_argument("--steps", type=int, default=30, help="DDIM steps")
     ap.add_argument("--devices", default="cpu,cuda")
+    ap.add_argument("--precision", nargs="+", default=["float32"], choices=list(PRECISIONS),
+                    help="U-Net and decoder arithmetic, each timed (the first is the headline figure)")
     ap.add_argument("--text-cache", default=None)
     ap.add_argument("--json", type=Path, help="also write the results here")
     args = ap.parse_args(argv)
@@ -87,16 +105,24 @@ def main(argv: list[str] | None = None) -> int:
         if device == "cuda" and not torch.cuda.is_available():
             continue
         model, conditioner, source = load(args.model, device, args.text_cache)
-        seconds, made = time_model(model, conditioner, prompts, size=args.size, steps=args.steps)
+        timed = time_model(model, conditioner, prompts, size=args.size, steps=args.steps,
+                           precisions=tuple(dict.fromkeys(args.precision)))
+        runs = {p: {"s_per_set": seconds, "made": made, "seam_ratio": summarise(material_seam_ratios(m)["all"] for m in made)}
+                for p, (seconds, made) in timed.items()}
+        if "float32" in runs:
+            for run in runs.values():
+                run["mean_abs_diff_vs_float32"] = map_difference(run["made"], runs["float32"]["made"])
         zero = copy.deepcopy(model)
         for module in zero.parts.values():
             make_zero_padded(module)
         flat = generate(zero, conditioner, prompts[:1], size=args.size, steps=args.steps)
         name = torch.cuda.get_device_name() if device == "cuda" else "CPU"
+        first = runs[args.precision[0]]
         results[device] = {"device": name, "model": source, "threads": torch.get_num_threads(),
-                           "s_per_set": seconds,
-                           "seam_ratio": summarise(material_seam_ratios(m)["all"] for m in made),
-                           "seam_ratio_zero_padded": summarise(material_seam_ratios(m)["all"] for m in flat)}
+                           "precision": args.precision[0], "s_per_set": first["s_per_set"],
+                           "seam_ratio": first["seam_ratio"],
+                           "seam_ratio_zero_padded": summarise(material_seam_ratios(m)["all"] for m in flat),
+                           "by_precision": {p: {k: v for k, v in r.items() if k != "made"} for p, r in runs.items()}}
     print(f"texture generation at {args.size} px, {args.steps} DDIM steps (guidance on: 2 U-Net rows per step)")
     print(f"  baseline: procedural library {results['baseline_procedural_s_per_set']:.3f} s per set (numpy, 1 core); "
           f"untiled photo crops seam ratio median {results['baseline_untiled_photo_seam_ratio']['median']:.2f}")
@@ -106,7 +132,13 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {device} ({r['device']}, {r['threads']} threads): {r['s_per_set']:.2f} s per set "
                   f"(x{r['s_per_set'] / results['baseline_procedural_s_per_set']:.0f} the procedural baseline); "
                   f"seam ratio mean {r['seam_ratio']['mean']:.3f} vs zero-padded {r['seam_ratio_zero_padded']['mean']:.3f}"
-                  f"  [{r['model']}]")
+                  f"  [{r['model']}, {r['precision']}]")
+            for precision, run in list(r["by_precision"].items())[1:]:
+                diff = run.get("mean_abs_diff_vs_float32")
+                print(f"    {precision}: {run['s_per_set']:.2f} s per set (x{r['s_per_set'] / run['s_per_set']:.2f} "
+                      f"faster than {r['precision']})" + (f"; mean |difference| from float32: diffuse "
+                      f"{diff['diffuse']:.4f}, normal {diff['normal']:.4f}, roughness {diff['roughness']:.4f}"
+                      if diff else ""))
     if args.json:
         args.json.write_text(json.dumps(results, indent=2))
     return 0

@@ -53,6 +53,8 @@ def add_texture_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--steps", type=int, help="DDIM steps (default: the model's)")
     p.add_argument("--guidance", type=float, help="classifier-free guidance scale (default: the model's)")
+    p.add_argument("--precision", default="auto", choices=["auto", "float32", "bfloat16", "float16"],
+                   help="U-Net and decoder arithmetic (default auto: bfloat16 where the device computes it natively)")
     p.add_argument("--mask", type=Path, help="edit: PNG whose white part is re-drawn")
     p.add_argument("--sketch", type=Path, help="edit: PNG painted over the diffuse map first (RGBA or on white)")
     p.add_argument("--strength", type=float, default=0.6, help="edit with --sketch: share of the schedule re-run")
@@ -111,10 +113,11 @@ def cmd_texture(args: argparse.Namespace) -> int:
         mask = read_image(args.mask) if args.mask else None
         if args.sketch:
             material = img2img(model, conditioner, original, prompt, strength=args.strength, sketch=read_image(args.sketch),
-                               mask=mask, steps=args.steps, guidance=args.guidance, seed=args.seed)
+                               mask=mask, steps=args.steps, guidance=args.guidance, seed=args.seed,
+                               precision=args.precision)
         else:
             material = inpaint(model, conditioner, original, mask, prompt, steps=args.steps, guidance=args.guidance,
-                               seed=args.seed)
+                               seed=args.seed, precision=args.precision)
         info = {"prompt": prompt, "edited_from": str(source), "model": str(model_dir), "seed": args.seed}
     else:
         prompt = " ".join(words)
@@ -131,9 +134,11 @@ def cmd_texture(args: argparse.Namespace) -> int:
 
             model, conditioner = _load(model_dir, args.device)
             material = generate(model, conditioner, [prompt], size=args.size, steps=args.steps,
-                                guidance=args.guidance, seed=args.seed)[0]
+                                guidance=args.guidance, seed=args.seed, precision=args.precision)[0]
             source = str(model_dir)
         info = {"prompt": prompt, "model": source, "seed": args.seed}
+    if "precision" in material.meta:
+        info["precision"] = material.meta["precision"]
     info["seconds"] = round(time.time() - started, 2)
     files = write_material(args.out, material, exr=args.exr, tx=args.tx, info=info)
     print(f"material: {args.out} ({', '.join(files.values())}) in {info['seconds']} s")

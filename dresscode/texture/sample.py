@@ -4,6 +4,8 @@ All three keep tileability: the U-Net and the decoders are circular, latent mask
 wrap-around, and the mask feathering blurs with wrap-around.
 
 - ``generate``: DDIM from pure noise with classifier-free guidance; one latent, three decoders.
+  ``precision``: the U-Net's and decoders' arithmetic (float32, bfloat16, float16, or auto: bfloat16
+  where the device computes it natively); the command line uses auto.
 - ``inpaint``: blended latent diffusion. Outside the mask, the latent is reset at every step to the
   original's latent noised to that step's level, so the new content is generated in context; at the
   end the decoded maps are composited in pixel space with a weight that is exactly 0 outside the
@@ -56,7 +58,7 @@ def denoise(model, conditioner, prompts: Sequence[str], latents: torch.Tensor, *
     noise = None if known is None else torch.randn(known.shape, generator=generator, device="cpu").to(device)
     for i, t in enumerate(timesteps):
         pred = model.unet(torch.cat([latents, latents]), t.expand(2 * latents.shape[0]),
-                          encoder_hidden_states=states, encoder_attention_mask=mask).sample    # (2B, C, h, w)
+                          encoder_hidden_states=states, encoder_attention_mask=mask).sample.float()  # (2B, C, h, w)
         uncond, cond = pred.chunk(2)
         pred = uncond + guidance * (cond - uncond)                     # classifier-free guidance
         latents = sampler.step(pred, t, latents).prev_sample
@@ -95,10 +97,41 @@ def to_materials(decoded: dict[str, torch.Tensor], prompts: Sequence[str], *, me
     return out
 
 
+PRECISIONS = {"float32": None, "bfloat16": torch.bfloat16, "float16": torch.float16}
+
+
+def native_bfloat16(device: torch.device) -> bool:
+    """Whether ``device`` computes bfloat16 natively: a CUDA card that supports it, or a CPU with AVX-512 BF16
+    or AMX (where oneDNN runs it; elsewhere bfloat16 is emulated and slower than float32)."""
+    if device.type == "cuda":
+        return torch.cuda.is_bf16_supported()
+    try:
+        return device.type == "cpu" and bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    except (AttributeError, RuntimeError):
+        return False
+
+
+def resolve_precision(device: torch.device, precision: str = "auto") -> str:
+    """"auto" -> bfloat16 where the device computes it natively, else float32; other names are checked."""
+    if precision == "auto":
+        return "bfloat16" if native_bfloat16(device) else "float32"
+    if precision not in PRECISIONS:
+        raise TextureError(f"precision {precision!r}: choose auto or one of {', '.join(PRECISIONS)}")
+    return precision
+
+
+def autocast(device: torch.device, precision: str):
+    """The U-Net's and the decoders' arithmetic in ``precision`` (the scheduler's stays float32). bfloat16
+    judged the same families and colours of the 42 evaluation prompts as float32 (see the model card)."""
+    dtype = PRECISIONS[resolve_precision(device, precision)]
+    return torch.autocast(device.type, dtype=dtype, enabled=dtype is not None)
+
+
 @torch.no_grad()
 def generate(model, conditioner, prompts: Sequence[str], *, size: int | tuple[int, int] = 512, steps: int | None = None,
-             guidance: float | None = None, seed: int = 0, batch_size: int = 4) -> list[MaterialMaps]:
-    """One tileable material per prompt."""
+             guidance: float | None = None, seed: int = 0, batch_size: int = 4,
+             precision: str = "float32") -> list[MaterialMaps]:
+    """One tileable material per prompt (``precision``: see ``autocast``)."""
     size = (size, size) if isinstance(size, int) else tuple(size)
     _check_size(model, size)
     steps, guidance = steps or model.config.sample_steps, model.config.guidance if guidance is None else guidance
@@ -108,9 +141,12 @@ def generate(model, conditioner, prompts: Sequence[str], *, size: int | tuple[in
         generator = torch.Generator().manual_seed(seed + start)
         latents = _noise(model, len(chunk), size, generator)
         latents = latents * model.sampler().init_noise_sigma
-        latents = denoise(model, conditioner, chunk, latents, steps=steps, guidance=guidance, generator=generator)
-        out += to_materials(model.decode(latents), chunk, meta={"seed": seed + start, "steps": steps,
-                                                                "guidance": guidance, "size": list(size)})
+        with autocast(model.device, precision):
+            latents = denoise(model, conditioner, chunk, latents, steps=steps, guidance=guidance, generator=generator)
+            decoded = model.decode(latents)
+        out += to_materials(decoded, chunk, meta={"seed": seed + start, "steps": steps, "guidance": guidance,
+                                                  "size": list(size),
+                                                  "precision": resolve_precision(model.device, precision)})
     return out
 
 
@@ -160,10 +196,11 @@ def _latent_mask(mask: torch.Tensor, stride: int) -> torch.Tensor:
 
 @torch.no_grad()
 def inpaint(model, conditioner, material: MaterialMaps, mask: np.ndarray, prompt: str, *, steps: int | None = None,
-            guidance: float | None = None, seed: int = 0, feather_px: float = 3.0) -> MaterialMaps:
+            guidance: float | None = None, seed: int = 0, feather_px: float = 3.0,
+            precision: str = "float32") -> MaterialMaps:
     """Regenerate the masked part of ``material`` (mask: white = regenerate) following ``prompt``."""
     return img2img(model, conditioner, material, prompt, strength=1.0, mask=mask, steps=steps, guidance=guidance,
-                   seed=seed, feather_px=feather_px)
+                   seed=seed, feather_px=feather_px, precision=precision)
 
 
 def apply_sketch(diffuse: np.ndarray, sketch: np.ndarray) -> np.ndarray:
@@ -182,7 +219,8 @@ def apply_sketch(diffuse: np.ndarray, sketch: np.ndarray) -> np.ndarray:
 @torch.no_grad()
 def img2img(model, conditioner, material: MaterialMaps, prompt: str, *, strength: float = 0.6,
             sketch: np.ndarray | None = None, mask: np.ndarray | None = None, steps: int | None = None,
-            guidance: float | None = None, seed: int = 0, feather_px: float = 3.0) -> MaterialMaps:
+            guidance: float | None = None, seed: int = 0, feather_px: float = 3.0,
+            precision: str = "float32") -> MaterialMaps:
     """Re-draw ``material`` (with ``sketch`` painted over its diffuse first) following ``prompt``.
 
     strength: the share of the schedule re-run (0 = unchanged, 1 = from pure noise).
@@ -206,10 +244,13 @@ def img2img(model, conditioner, material: MaterialMaps, prompt: str, *, strength
     latents = noise * sampler.init_noise_sigma if strength >= 1.0 else sampler.add_noise(clean, noise, t0)
     pixel_mask = None if mask is None else _mask_tensor(mask, size).to(device)
     free = None if pixel_mask is None else _latent_mask(pixel_mask, model.vae_stride)
-    latents = denoise(model, conditioner, [prompt], latents, steps=steps, guidance=guidance, start=start,
-                      known=None if free is None else clean, free=free, generator=generator)
-    edited = to_materials(model.decode(latents), [prompt], meta={"seed": seed, "strength": strength,
-                                                                 "steps": steps, "guidance": guidance})[0]
+    with autocast(device, precision):
+        latents = denoise(model, conditioner, [prompt], latents, steps=steps, guidance=guidance, start=start,
+                          known=None if free is None else clean, free=free, generator=generator)
+        decoded = model.decode(latents)
+    edited = to_materials(decoded, [prompt], meta={"seed": seed, "strength": strength, "steps": steps,
+                                                   "guidance": guidance,
+                                                   "precision": resolve_precision(device, precision)})[0]
     if pixel_mask is None:
         return edited
     return composite(material, edited, feather(pixel_mask, feather_px))

@@ -49,7 +49,7 @@ mfu_bench() {
     --json /root/bench/train_paper.json 2>&1 | tail -3 | cut -c1-900; save
 }
 texture_bench() {  # the shipped (or carried) texture model's 512 x 512 set
-  timeout 90 python3 -m benchmarks.texture --model /root/models/texture-small --devices cuda \
+  timeout 120 python3 -m benchmarks.texture --model /root/models/texture-small --devices cuda --precision float32 bfloat16 \
     --text-cache /root/carry/texcache/captions.safetensors --json /root/bench/texture_shipped.json 2>&1 | tail -4; save
 }
 texture_run() {  # from the carried (shipped) weights, or from scratch with an empty TEXTURE_FROM, judged at

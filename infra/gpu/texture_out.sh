@@ -8,7 +8,7 @@ set -uo pipefail
 tar -C /root/texrun -cf "$OUT/texture_unet.tar" unet.safetensors
 tar -C /root/texrun --exclude ./train_state --exclude ./unet.safetensors -cf "$OUT/texture_rest.tar" .
 grep -h "metrics:" /root/logs/texture.log | tail -1 | cut -c1-400
-cd /root/repo && timeout 90 python3 -m benchmarks.texture --model /root/texrun --devices cuda \
+cd /root/repo && timeout 120 python3 -m benchmarks.texture --model /root/texrun --devices cuda --precision float32 bfloat16 \
   --text-cache /root/carry/texcache/captions.safetensors --json /root/bench/texture_new.json 2>&1 | tail -4
 [ -n "${TEXTURE_STEPS_ALSO:-}" ] && timeout 60 python3 -m benchmarks.texture --model /root/texrun --devices cuda \
   --steps "$TEXTURE_STEPS_ALSO" --text-cache /root/carry/texcache/captions.safetensors \

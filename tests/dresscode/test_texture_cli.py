@@ -44,6 +44,13 @@ def test_texture_writes_the_three_maps(tmp_path, model_dir):
     assert maps["diffuse"].shape == (32, 32, 3) and maps["normal"].shape == (32, 32, 3)
     assert maps["roughness"].shape == (32, 32)
     assert (tmp_path / "m" / "preview.png").is_file() and (tmp_path / "m" / "material.json").is_file()
+    from dresscode.texture.sample import resolve_precision
+
+    facts = json.loads((tmp_path / "m" / "material.json").read_text())
+    assert facts["precision"] == resolve_precision(torch.device("cpu"))  # auto: what this CPU computes natively
+    assert run(["texture", "navy blue denim twill", "--out", str(tmp_path / "f"), "--size", "32",
+                "--model", str(model_dir), "--steps", "2", "--seed", "3", "--precision", "float32"]) == 0
+    assert json.loads((tmp_path / "f" / "material.json").read_text())["precision"] == "float32"
 
 
 def test_procedural_fallback_reads_the_prompt(tmp_path):

@@ -21,6 +21,7 @@ from dresscode.texture.circular import (
 from dresscode.texture.conditioning import make_conditioner
 from dresscode.texture.data import build_pool
 from dresscode.texture.materials import sample_material
+from dresscode.texture.maps import TextureError
 from dresscode.texture.model import PRESETS, TextureModel
 from dresscode.texture.sample import generate, img2img, inpaint, to_materials
 from dresscode.texture.train import TrainConfig, setup, train
@@ -98,6 +99,18 @@ def test_random_model_maps_tile_and_a_zero_padded_one_does_not(tiny_model, text)
             return summarise(material_seam_ratios(m)["all"] for m in out)["mean"]
         circular, padded = seams(tiny_model), seams(zero)
     assert circular < 1.35 and padded > 1.3 * circular, (circular, padded)
+
+
+def test_bfloat16_generation_makes_what_float32_makes_and_a_bad_precision_is_refused(tiny_model, text):
+    kwargs = {"size": 32, "steps": 3, "seed": 5}
+    full = generate(tiny_model, text, ["navy stripes", "tan leather"], **kwargs)
+    half = generate(tiny_model, text, ["navy stripes", "tan leather"], precision="bfloat16", **kwargs)
+    for a, b in zip(full, half):
+        assert b.meta["precision"] == "bfloat16" and b.diffuse.dtype == np.float32
+        assert 0 < np.abs(a.diffuse - b.diffuse).mean() < 0.02           # rounded, not another texture
+        np.testing.assert_allclose(np.linalg.norm(b.normal, axis=-1), 1.0, atol=1e-3)
+    with pytest.raises(TextureError, match="precision 'half'"):
+        generate(tiny_model, text, ["x"], precision="half", **kwargs)
 
 
 def _fixed(loss_fn, *args, seed=0):
