@@ -55,10 +55,20 @@ class Handler(BaseHTTPRequestHandler):
             server.calls[garment] = n + 1
             server.in_flight += 1
             server.max_in_flight = max(server.max_in_flight, server.in_flight)
+        left = False
+
+        def leave():  # before the answer goes out: a client that has it may send its next request at once
+            nonlocal left
+            if not left:
+                with server.lock:
+                    server.in_flight -= 1
+                left = True
+
         try:
             steps = server.script.get(garment, [("ok", GOOD)])
             kind, arg = steps[min(n, len(steps) - 1)]
             if kind == "status":
+                leave()
                 self.send_response(arg)
                 if arg == 429:
                     self.send_header("Retry-After", "0")
@@ -73,6 +83,7 @@ class Handler(BaseHTTPRequestHandler):
                        "choices": [{"index": 0, "message": {"role": "assistant", "content": content},
                                     "finish_reason": "stop"}]}
             data = json.dumps(payload).encode()
+            leave()
             try:
                 self.send_response(200)
                 self.send_header("Content-Type", "application/json")
@@ -82,8 +93,7 @@ class Handler(BaseHTTPRequestHandler):
             except (BrokenPipeError, ConnectionResetError):
                 pass  # after a "sleep" step the client has timed out and closed the socket, as the test wants
         finally:
-            with server.lock:
-                server.in_flight -= 1
+            leave()
 
 
 def _garment_of(body) -> str:
