@@ -44,6 +44,7 @@ def load(model_dir: Path | None, device: str, text_cache: str | None):
         model = TextureModel.load(model_dir, device=device).eval()
         source = str(model_dir)
     else:
+        torch.manual_seed(0)  # the same random weights every run: timings and differences comparable
         model = TextureModel.build(PRESETS["small"], cross_attention_dim=384).to(device).eval()
         source = "random small (no trained model found)"
     spec = model.conditioner_spec or {"kind": "encoder", "encoder": "minilm"}
@@ -56,17 +57,16 @@ def time_model(model, conditioner, prompts, *, size: int, steps: int,
     (interleaved), so that a shared machine's drift in speed falls on all of them alike."""
     for precision in precisions:  # warm-up
         generate(model, conditioner, prompts[:1], size=min(size, 128), steps=2, precision=precision)
+    sync = torch.cuda.synchronize if model.device.type == "cuda" else (lambda: None)
     seconds = dict.fromkeys(precisions, 0.0)
     made: dict[str, list] = {p: [] for p in precisions}
     for k, prompt in enumerate(prompts):
         for precision in precisions:
-            if model.device.type == "cuda":
-                torch.cuda.synchronize()
+            sync()
             started = time.perf_counter()
             made[precision] += generate(model, conditioner, [prompt], size=size, steps=steps, seed=k,
                                         precision=precision)
-            if model.device.type == "cuda":
-                torch.cuda.synchronize()
+            sync()
             seconds[precision] += time.perf_counter() - started
     return {p: (seconds[p] / len(prompts), made[p]) for p in precisions}
 
@@ -107,7 +107,8 @@ def main(argv: list[str] | None = None) -> int:
         model, conditioner, source = load(args.model, device, args.text_cache)
         timed = time_model(model, conditioner, prompts, size=args.size, steps=args.steps,
                            precisions=tuple(dict.fromkeys(args.precision)))
-        runs = {p: {"s_per_set": seconds, "made": made, "seam_ratio": summarise(material_seam_ratios(m)["all"] for m in made)}
+        runs = {p: {"s_per_set": seconds, "made": made,
+                    "seam_ratio": summarise(material_seam_ratios(m)["all"] for m in made)}
                 for p, (seconds, made) in timed.items()}
         if "float32" in runs:
             for run in runs.values():

@@ -53,6 +53,7 @@ def add_texture_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--steps", type=int, help="DDIM steps (default: the model's)")
     p.add_argument("--guidance", type=float, help="classifier-free guidance scale (default: the model's)")
+    # the names of sample.PRECISIONS, spelled out: the parser is built without importing torch
     p.add_argument("--precision", default="auto", choices=["auto", "float32", "bfloat16", "float16"],
                    help="U-Net and decoder arithmetic (default auto: bfloat16 where the device computes it natively)")
     p.add_argument("--mask", type=Path, help="edit: PNG whose white part is re-drawn")

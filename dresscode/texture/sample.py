@@ -135,6 +135,7 @@ def generate(model, conditioner, prompts: Sequence[str], *, size: int | tuple[in
     size = (size, size) if isinstance(size, int) else tuple(size)
     _check_size(model, size)
     steps, guidance = steps or model.config.sample_steps, model.config.guidance if guidance is None else guidance
+    precision = resolve_precision(model.device, precision)
     out = []
     for start in range(0, len(prompts), batch_size):
         chunk = list(prompts[start:start + batch_size])
@@ -145,8 +146,7 @@ def generate(model, conditioner, prompts: Sequence[str], *, size: int | tuple[in
             latents = denoise(model, conditioner, chunk, latents, steps=steps, guidance=guidance, generator=generator)
             decoded = model.decode(latents)
         out += to_materials(decoded, chunk, meta={"seed": seed + start, "steps": steps, "guidance": guidance,
-                                                  "size": list(size),
-                                                  "precision": resolve_precision(model.device, precision)})
+                                                  "size": list(size), "precision": precision})
     return out
 
 
@@ -232,6 +232,7 @@ def img2img(model, conditioner, material: MaterialMaps, prompt: str, *, strength
     _check_size(model, size)
     steps, guidance = steps or model.config.sample_steps, model.config.guidance if guidance is None else guidance
     device = model.device
+    precision = resolve_precision(device, precision)
     generator = torch.Generator().manual_seed(seed)
     init = material if sketch is None else MaterialMaps(apply_sketch(material.diffuse, sketch), material.normal,
                                                          material.roughness, material.height)
@@ -249,8 +250,7 @@ def img2img(model, conditioner, material: MaterialMaps, prompt: str, *, strength
                           known=None if free is None else clean, free=free, generator=generator)
         decoded = model.decode(latents)
     edited = to_materials(decoded, [prompt], meta={"seed": seed, "strength": strength, "steps": steps,
-                                                   "guidance": guidance,
-                                                   "precision": resolve_precision(device, precision)})[0]
+                                                   "guidance": guidance, "precision": precision})[0]
     if pixel_mask is None:
         return edited
     return composite(material, edited, feather(pixel_mask, feather_px))
