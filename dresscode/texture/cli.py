@@ -55,7 +55,8 @@ def add_texture_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--guidance", type=float, help="classifier-free guidance scale (default: the model's)")
     # the names of sample.PRECISIONS, spelled out: the parser is built without importing torch
     p.add_argument("--precision", default="auto", choices=["auto", "float32", "bfloat16", "float16"],
-                   help="U-Net and decoder arithmetic (default auto: bfloat16 where the device computes it natively)")
+                   help="U-Net and decoder arithmetic (default auto: bfloat16 on a CPU that computes it natively, "
+                   "float32 on CUDA, where it measured faster)")
     p.add_argument("--mask", type=Path, help="edit: PNG whose white part is re-drawn")
     p.add_argument("--sketch", type=Path, help="edit: PNG painted over the diffuse map first (RGBA or on white)")
     p.add_argument("--strength", type=float, default=0.6, help="edit with --sketch: share of the schedule re-run")

@@ -72,15 +72,18 @@ def _seams(materials) -> dict:
 
 
 def evaluate_model(model, conditioner, judge, pool, *, prompts: int = 42, size: int = 256, steps: int | None = None,
-                   baseline_prompts: int = 8, seed: int = 0, guidances: tuple[float, ...] = ()) -> tuple[dict, list]:
+                   baseline_prompts: int = 8, seed: int = 0, guidances: tuple[float, ...] = (),
+                   precision: str = "float32") -> tuple[dict, list]:
     """The metrics dict and the generated materials (see the module docstring). ``guidances``: more
-    classifier-free guidance scales at which the same prompts are generated and judged (a sweep)."""
+    classifier-free guidance scales at which the same prompts are generated and judged (a sweep);
+    ``precision``: the generations' arithmetic (``sample.generate``), recorded under ``generation``."""
     from dresscode.evaluate.texture_metrics import prompt_adherence, untiled_baseline
     from dresscode.texture.circular import make_zero_padded
     from dresscode.texture.judge import judge_accuracy
-    from dresscode.texture.sample import generate
+    from dresscode.texture.sample import generate, resolve_precision
 
     model.eval()
+    precision = resolve_precision(model.device, precision)
     # round-robin over the families: every family is judged, as evenly as the pool allows
     by_family: dict[str, list[int]] = {}
     for i, family in enumerate(pool.families):
@@ -93,16 +96,18 @@ def evaluate_model(model, conditioner, judge, pool, *, prompts: int = 42, size: 
     rows = rows[:prompts]
     captions = [pool.captions[i] for i in rows]
     started = time.time()
-    generated = generate(model, conditioner, captions, size=size, steps=steps, seed=seed, batch_size=8)
+    generated = generate(model, conditioner, captions, size=size, steps=steps, seed=seed, batch_size=8,
+                         precision=precision)
     seconds = time.time() - started
     metrics = {"reconstruction": reconstruction_metrics(model, pool),
                "generation": {"prompts": len(captions), "size": size, "steps": steps or model.config.sample_steps,
-                              "seconds_per_material": seconds / max(len(captions), 1)},
+                              "precision": precision, "seconds_per_material": seconds / max(len(captions), 1)},
                "tileability": {"generated": _seams(generated)}}
     zero = copy.deepcopy(model)
     for module in zero.parts.values():
         make_zero_padded(module)
-    flat = generate(zero, conditioner, captions[:baseline_prompts], size=size, steps=steps, seed=seed, batch_size=8)
+    flat = generate(zero, conditioner, captions[:baseline_prompts], size=size, steps=steps, seed=seed, batch_size=8,
+                    precision=precision)
     metrics["tileability"]["zero_padded_same_model"] = _seams(flat)
     metrics["tileability"]["untiled_photo_crops"] = untiled_baseline(size, 32, seed=seed)
     if judge is not None:
@@ -114,7 +119,7 @@ def evaluate_model(model, conditioner, judge, pool, *, prompts: int = 42, size: 
                                 "judge_on_vae_reconstructions": judged_reconstructions(model, judge, pool),
                                 "guidance": model.config.guidance}
         sweep = {str(g): adherence_of(generate(model, conditioner, captions, size=size, steps=steps, seed=seed,
-                                         batch_size=8, guidance=g)) for g in guidances}
+                                         batch_size=8, guidance=g, precision=precision)) for g in guidances}
         if sweep:
             metrics["adherence"]["by_guidance"] = sweep
     return metrics, generated
@@ -145,7 +150,8 @@ def evaluate_run(session) -> dict:
     metrics, generated = evaluate_model(session.model, session.conditioner, judge, session.pools["eval"],
                                         prompts=session.train.eval_prompts, size=session.train.eval_size,
                                         seed=session.train.seed, guidances=session.train.eval_guidance,
-                                        steps=session.train.eval_steps or None)
+                                        steps=session.train.eval_steps or None,
+                                        precision=session.train.eval_precision)
     metrics["hardware"] = {"device": str(session.device), "name": _device_name(session.device)}
     atomic_write_text(session.out / "metrics.json", json.dumps(metrics, indent=2))
     try:

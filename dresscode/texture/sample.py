@@ -112,9 +112,13 @@ def native_bfloat16(device: torch.device) -> bool:
 
 
 def resolve_precision(device: torch.device, precision: str = "auto") -> str:
-    """"auto" -> bfloat16 where the device computes it natively, else float32; other names are checked."""
+    """"auto" -> bfloat16 on a CPU that computes it natively, else float32; other names are checked.
+
+    Measured (the model card): on a 2-core AVX-512 BF16 CPU a 512 x 512 set took 12.6 s in bfloat16 against
+    19.8 s in float32; on an H100 the same small model took 1.35 s against 0.76 s. There each kernel is small and
+    the time goes to launches, which autocast's casts add to, so CUDA stays in float32 unless asked."""
     if precision == "auto":
-        return "bfloat16" if native_bfloat16(device) else "float32"
+        return "bfloat16" if device.type == "cpu" and native_bfloat16(device) else "float32"
     if precision not in PRECISIONS:
         raise TextureError(f"precision {precision!r}: choose auto or one of {', '.join(PRECISIONS)}")
     return precision

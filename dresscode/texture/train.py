@@ -32,6 +32,7 @@ from dresscode.texture.checkpoint import stage_info
 from dresscode.texture.data import EVAL_SEEDS, JUDGE_SEEDS, MaterialPool, build_pool
 from dresscode.texture.maps import TextureError
 from dresscode.texture.model import PRESETS, TextureConfig, TextureModel
+from dresscode.texture.sample import PRECISIONS
 from dresscode.texture.trainers import (
     LoopSpec,
     decoders_loss,
@@ -84,8 +85,13 @@ class TrainConfig:
     eval_size: int = 256
     eval_guidance: tuple[float, ...] = ()  # more guidance scales judged at the end (a sweep; the config's is always)
     eval_steps: int = 0                    # DDIM steps of the evaluation's generations (0 = the model's sample_steps)
+    eval_precision: str = "float32"        # arithmetic of the evaluation's generations (sample.PRECISIONS or auto)
     text_cache: str = ""                   # write_text_cache file used instead of the text encoder
     device: str = "auto"
+
+    def __post_init__(self):  # a bad name fails here, not after the training it would have judged
+        if self.eval_precision != "auto" and self.eval_precision not in PRECISIONS:
+            raise TextureError(f"eval_precision {self.eval_precision!r}: choose auto or one of {', '.join(PRECISIONS)}")
 
 
 @dataclass
@@ -375,6 +381,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--evaluate", action="store_true", help="only evaluate the model saved in --out (metrics.json, "
                    "samples.png, model card), e.g. with --eval-guidance")
     p.add_argument("--eval-steps", type=int, help="DDIM steps of the evaluation's generations (default: the model's)")
+    p.add_argument("--eval-precision", help="arithmetic of the evaluation's generations: float32 (default), "
+                   "bfloat16 or auto (as dresscode texture computes on this device)")
     p.add_argument("--eval-guidance", default="", help="comma-separated guidance scales also judged at the end")
     p.add_argument("--spectrum-weight", type=float, help="VAE: weight of the spectrum L1 loss (default 0)")
     p.add_argument("--batch-unet", type=int)
@@ -409,7 +417,7 @@ def main(argv: list[str] | None = None) -> int:
             options["eval_prompts"] = args.eval_prompts
         if args.eval_guidance:
             options["eval_guidance"] = tuple(float(g) for g in args.eval_guidance.split(","))
-        for name in ("eval_steps", "spectrum_weight", "batch_unet", "batch_vae", "crop_vae"):
+        for name in ("eval_steps", "eval_precision", "spectrum_weight", "batch_unet", "batch_vae", "crop_vae"):
             if getattr(args, name) is not None:
                 options[name] = getattr(args, name)
         if args.shares:

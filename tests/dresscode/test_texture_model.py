@@ -23,7 +23,7 @@ from dresscode.texture.data import build_pool
 from dresscode.texture.materials import sample_material
 from dresscode.texture.maps import TextureError
 from dresscode.texture.model import PRESETS, TextureModel
-from dresscode.texture.sample import generate, img2img, inpaint, to_materials
+from dresscode.texture.sample import generate, img2img, inpaint, native_bfloat16, resolve_precision, to_materials
 from dresscode.texture.train import TrainConfig, setup, train
 from dresscode.texture.trainers import (
     LoopSpec,
@@ -111,6 +111,13 @@ def test_bfloat16_generation_makes_what_float32_makes_and_a_bad_precision_is_ref
         np.testing.assert_allclose(np.linalg.norm(b.normal, axis=-1), 1.0, atol=1e-3)
     with pytest.raises(TextureError, match="precision 'half'"):
         generate(tiny_model, text, ["x"], precision="half", **kwargs)
+
+
+def test_auto_precision_is_bfloat16_only_on_a_cpu_that_computes_it():
+    cpu = torch.device("cpu")
+    assert resolve_precision(cpu) == ("bfloat16" if native_bfloat16(cpu) else "float32")
+    assert resolve_precision(torch.device("cuda")) == "float32"   # slower in bfloat16 on an H100 (model card)
+    assert resolve_precision(torch.device("cuda"), "bfloat16") == "bfloat16"
 
 
 def _fixed(loss_fn, *args, seed=0):
@@ -264,9 +271,13 @@ def test_train_end_to_end_then_resume_one_stage(tmp_path):
     assert again["unet"]["steps"] == 4                                 # continued from its train state
     from dresscode.texture.train import main
 
-    assert main(["--out", str(run), "--preset", "tiny", "--evaluate", "--eval-guidance", "1.5", "--eval-steps", "3"]) == 0
-    evaluated = json.loads((run / "metrics.json").read_text())  # evaluation alone, at 3 DDIM steps
+    assert main(["--out", str(run), "--preset", "tiny", "--evaluate", "--eval-guidance", "1.5", "--eval-steps", "3",
+                 "--eval-precision", "bfloat16"]) == 0
+    evaluated = json.loads((run / "metrics.json").read_text())  # evaluation alone, at 3 DDIM steps, in bfloat16
     assert set(evaluated["adherence"]["by_guidance"]) == {"1.5"} and evaluated["generation"]["steps"] == 3
+    assert evaluated["generation"]["precision"] == "bfloat16"
+    with pytest.raises(TextureError, match="eval_precision 'half'"):
+        TrainConfig(**TINY, eval_precision="half")
     card = (run / "model_card.md").read_text()
     assert "| unet |" in card and "Metrics" in card
 
