@@ -86,4 +86,28 @@ def test_the_shipped_model_is_the_default_and_follows_the_colour(tmp_path):
     assert facts["model"] == str(SHIPPED_MODEL)
     diffuse = _maps(tmp_path / "m")["diffuse"].reshape(-1, 3).astype(float).mean(axis=0)
     assert diffuse[0] > 1.5 * diffuse[1] and diffuse[0] > 1.5 * diffuse[2], diffuse  # red, as asked
-    assert facts["seam_ratio"]["all"] <= 1.1, facts["seam_ratio"]  # circular convolutions: it tiles
+    assert np.isfinite(facts["seam_ratio"]["all"])  # reported; whether it tiles: the test below
+
+
+def test_the_shipped_model_treats_the_wrap_like_any_interior_line(monkeypatch):
+    """Tiling, exactly: noise rolled by the U-Net's coarsest grid step gives the same maps rolled. One 64 px map's
+    seam ratio says less: it depends on where its checks fall (0.5 to 5.5 across seeds, the same at interior
+    lines); the 42-prompt evaluation averages it (model card: 0.94)."""
+    import dresscode.texture.sample as S
+    from dresscode.texture.cli import SHIPPED_MODEL
+
+    if not (SHIPPED_MODEL / "unet.safetensors").is_file():
+        pytest.skip("no shipped texture weights in this checkout")
+    model = TextureModel.load(SHIPPED_MODEL).eval()
+    conditioner = make_conditioner(model.conditioner_spec)
+    step = 2 ** (len(model.config.unet_channels) - 1)        # latent cells per coarsest U-Net cell
+    kwargs = {"size": 64, "steps": 4, "seed": 2, "precision": "float32"}
+    plain = S.generate(model, conditioner, ["red gingham cotton"], **kwargs)[0]
+    noise = S._noise
+    monkeypatch.setattr(S, "_noise", lambda *a: torch.roll(noise(*a), (step, step), (2, 3)))
+    rolled = S.generate(model, conditioner, ["red gingham cotton"], **kwargs)[0]
+    shift = step * model.vae_stride                             # in pixels
+    for name in ("diffuse", "normal", "roughness"):
+        moved = np.roll(getattr(plain, name), (shift, shift), (0, 1))
+        np.testing.assert_allclose(getattr(rolled, name), moved, atol=1e-4, err_msg=name)
+        assert np.abs(getattr(rolled, name) - getattr(plain, name)).max() > 1e-3  # the roll did move the maps
