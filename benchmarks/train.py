@@ -10,6 +10,7 @@ MFU = FLOPs/s / peak (H100 SXM bf16 dense: 989 TFLOP/s; ``--peak`` for other car
     python -m benchmarks.train --preset paper --batch 64 128 --compile --compile-mode max-autotune-no-cudagraphs --profile 12
     python -m benchmarks.train --variant 8x224x4x896 --variant 6x256x4x1024     (layers x d x heads x ffn)
     python -m benchmarks.train --preset paper --batch 128 --compile --dropout 0 --attention auto cudnn
+    python -m benchmarks.train --preset paper --batch 128 --compile-only --dropout 0 --residual float32 bfloat16
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from pathlib import Path
 import torch
 import torch.nn.functional as F
 
-from dresscode.sewinggpt.model import ATTENTION_KERNELS, SewingGPT, attention_kernel, preset
+from dresscode.sewinggpt.model import ATTENTION_KERNELS, RESIDUAL_DTYPES, SewingGPT, attention_kernel, preset
 from dresscode.sewinggpt.train import TrainConfig, decision_mask, make_optimizer
 from dresscode.tokens import format as TF
 
@@ -45,11 +46,11 @@ def synthetic_batch(batch: int, length: int, device) -> tuple[torch.Tensor, torc
 
 def measure(config, *, batch: int, length: int, steps: int, warmup: int, device, compile: bool,
             text_length: int, encoder=None, compile_mode: str | None = None, profile: int = 0,
-            attention: str = "auto") -> dict:
+            attention: str = "auto", residual: str = "float32") -> dict:
     with attention_kernel(attention):  # before compiling: the kernel is chosen when the graph is traced
         return {**_measure(config, batch=batch, length=length, steps=steps, warmup=warmup, device=device,
                            compile=compile, text_length=text_length, encoder=encoder, compile_mode=compile_mode,
-                           profile=profile), "attention": attention,
+                           profile=profile, residual=residual), "attention": attention, "residual": residual,
                 "attention_used": chosen_kernel(config, batch, length, device)}
 
 
@@ -67,9 +68,10 @@ def chosen_kernel(config, batch: int, length: int, device) -> str | None:
 
 
 def _measure(config, *, batch: int, length: int, steps: int, warmup: int, device, compile: bool,
-             text_length: int, encoder, compile_mode: str | None, profile: int) -> dict:
+             text_length: int, encoder, compile_mode: str | None, profile: int, residual: str) -> dict:
     torch.manual_seed(0)
     model = SewingGPT(config).to(device)
+    model.residual_dtype = RESIDUAL_DTYPES[residual]  # as the trainer sets it (TrainConfig.residual)
     optimizer = make_optimizer(model, TrainConfig(), device)
     if compile:  # a fresh compiler state per shape: batch 128 measured after batch 64 in one process (profiled)
         torch._dynamo.reset()  # stepped at 343 ms against 182 ms in a process of its own (H200, 2026-12-20)
@@ -152,9 +154,12 @@ def main(argv=None) -> int:
     p.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     p.add_argument("--threads", type=int, default=2, help="CPU threads")
     p.add_argument("--compile", action="store_true", help="also measure torch.compile")
+    p.add_argument("--compile-only", action="store_true", help="measure torch.compile alone (no eager row)")
     p.add_argument("--compile-mode", help="torch.compile mode, e.g. max-autotune-no-cudagraphs (default: default)")
     p.add_argument("--attention", nargs="+", default=["auto"], choices=ATTENTION_KERNELS,
                    help="attention kernel(s) tried first, each measured (auto: torch's order; cudnn: Hopper's fastest)")
+    p.add_argument("--residual", nargs="+", default=["float32"], choices=list(RESIDUAL_DTYPES),
+                   help="residual stream dtype(s) under autocast, each measured (the trainer's --residual)")
     p.add_argument("--dropout", type=float, help="override the presets' dropout (the paper preset: 0.1)")
     p.add_argument("--profile", type=int, default=0, metavar="N", help="list the N costliest kernels of a step")
     p.add_argument("--text-encoder", help="run this frozen text encoder each step too (e.g. minilm)")
@@ -184,13 +189,14 @@ def main(argv=None) -> int:
     print(f"device: {name}; batch {args.batch} x length {args.length}; text encoder: {args.text_encoder or 'none'}")
     rows = []
     for label, config in configs:
-        for batch, attention, compiled in itertools.product(args.batch, args.attention,
-                                                            [False, True] if args.compile else [False]):
+        compiled_rows = [True] if args.compile_only else [False, True] if args.compile else [False]
+        for batch, attention, residual, compiled in itertools.product(args.batch, args.attention, args.residual,
+                                                                      compiled_rows):
             row = {"config": label, **measure(config, batch=batch, length=args.length, steps=args.steps,
                                                warmup=args.warmup, device=device, compile=compiled,
                                                text_length=args.text_length, encoder=encoder,
                                                compile_mode=args.compile_mode, profile=args.profile,
-                                               attention=attention)}
+                                               attention=attention, residual=residual)}
             rows.append(row)
             print(json.dumps(row), flush=True)
             if args.json:  # after each row: a run cut short by a time limit keeps what it measured

@@ -100,6 +100,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     changes = {k: v for k, v in {"preset": args.preset, "minutes": args.minutes, "total_minutes": args.total_minutes,
                                   "steps": args.steps, "batch_size": args.batch_size, "lr": args.lr,
                                   "device": args.device, "compile": args.compile, "attention": args.attention,
+                                  "residual": args.residual,
                                   "text_encoder": args.text_encoder,
                                   "seed": args.seed}.items() if v is not None}
     config = replace(TrainConfig(), **changes)
@@ -175,6 +176,8 @@ def add_sewinggpt_parsers(subparsers, *, train_subparsers=None) -> None:
     p.add_argument("--compile", action="store_true", default=None)
     p.add_argument("--attention", metavar="KERNEL", help="attention kernel tried first: auto (torch's order, "
                    "the default), cudnn (faster on Hopper cards), flash, efficient or math")
+    p.add_argument("--residual", choices=("float32", "bfloat16"), help="the residual stream's dtype under CUDA "
+                   "autocast (default float32; bfloat16 moves half the bytes through the layer norms)")
     p.add_argument("--seed", type=int)
     p.add_argument("--nproc", type=int, default=1, help="processes (GPUs) for DDP through torchrun")
     p.add_argument("--resume", action="store_true", help="go on from RUN_DIR/resume")

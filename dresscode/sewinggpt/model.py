@@ -72,6 +72,7 @@ class TripleEmbedding(nn.Module):
 
 
 ATTENTION_KERNELS = ("auto", "cudnn", "flash", "efficient", "math")
+RESIDUAL_DTYPES = {"float32": None, "bfloat16": torch.bfloat16}  # SewingGPT.residual_dtype by name (None: float32)
 
 
 def attention_kernel(name: str = "auto"):
@@ -319,6 +320,11 @@ class SewingGPT(nn.Module):
         self.blocks = nn.ModuleList(Block(config) for _ in range(config.n_layer))
         self.ln_f = nn.LayerNorm(config.n_embd, bias=config.bias)
         self.head = nn.Linear(config.n_embd, VOCAB_SIZE, bias=False)
+        # The residual stream's dtype under autocast (None: what the embedding gives, float32). bfloat16 halves
+        # the bytes the memory-bound layer norms, adds and their backward move at d = 512 (the costliest fused
+        # kernels of a compiled step); the norms still compute in float32 (autocast). A training choice, not
+        # part of the architecture: see TrainConfig.residual.
+        self.residual_dtype: torch.dtype | None = None
         if config.tie_weights:
             self.head.weight = self.embed.value.weight
         self.apply(self._init_weights)
@@ -353,6 +359,8 @@ class SewingGPT(nn.Module):
         if start + idx.shape[1] > self.config.block_size:
             raise ValueError(f"sequence of {start + idx.shape[1]} tokens; the model holds {self.config.block_size}")
         x = self.drop(self.embed(idx, start))  # (B, T, d)
+        if self.residual_dtype is not None and torch.is_autocast_enabled(x.device.type):
+            x = x.to(self.residual_dtype)
         for layer, block in enumerate(self.blocks):
             x = block(x, memory.kv[layer], memory.mask, cache, layer)
         if cache is not None:

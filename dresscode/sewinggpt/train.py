@@ -35,7 +35,7 @@ import torch
 import torch.nn.functional as F
 
 from dresscode.sewinggpt import checkpoint as ckpt
-from dresscode.sewinggpt.model import ATTENTION_KERNELS, SewingGPT, attention_kernel, preset
+from dresscode.sewinggpt.model import ATTENTION_KERNELS, RESIDUAL_DTYPES, SewingGPT, attention_kernel, preset
 from dresscode.tokens.format import E_OFF, PAD, PANEL_EDGE, PANEL_TOKENS, R_OFF, TOKEN_FORMAT_VERSION, VOCAB_SIZE
 
 
@@ -63,6 +63,7 @@ class TrainConfig:
     device: str = "auto"              # auto / cpu / cuda
     compile: bool = False             # torch.compile the model (CUDA)
     attention: str = "auto"           # the attention kernel tried first (model.ATTENTION_KERNELS; cudnn on Hopper)
+    residual: str = "float32"         # the residual stream's dtype under CUDA autocast: float32 or bfloat16
     text_encoder: str = "minilm"      # dresscode.text name, or "hashing[:dim]" (tests)
     workers: int = 2                  # DataLoader workers per process
     bucket_batches: int = 64          # length-sorting window of the loader, in batches
@@ -74,6 +75,8 @@ class TrainConfig:
     def __post_init__(self):
         if self.attention not in ATTENTION_KERNELS:
             raise ValueError(f"attention {self.attention!r}: choose one of {', '.join(ATTENTION_KERNELS)}")
+        if self.residual not in RESIDUAL_DTYPES:
+            raise ValueError(f"residual {self.residual!r}: choose one of {', '.join(RESIDUAL_DTYPES)}")
 
     def model_config(self, text_dim: int):
         changes = {**self.model_overrides, **({} if self.dropout is None else {"dropout": self.dropout})}
@@ -176,6 +179,7 @@ def setup(tokens_dir, out, config: TrainConfig, *, resume: bool = False) -> Run:
     stats = NormStats.load(tokens_dir / "stats.json")  # checks the token-format version
     encoder = ckpt.build_text_encoder(config.text_encoder, device=device)
     model = SewingGPT(config.model_config(encoder.dim)).to(device)
+    model.residual_dtype = RESIDUAL_DTYPES[config.residual]
     optimizer = make_optimizer(model, config, device)
     state = {"step": 0, "epoch": 0, "batch": 0, "trained_seconds": 0.0, "tokens": 0, "saves": 0,
              "token_format": TOKEN_FORMAT_VERSION}

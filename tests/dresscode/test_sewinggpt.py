@@ -15,7 +15,7 @@ import pytest
 import torch
 
 from dresscode.sewinggpt import checkpoint as ckpt
-from dresscode.sewinggpt.model import ATTENTION_KERNELS, PRESETS, SewingGPT, attention_kernel, preset
+from dresscode.sewinggpt.model import ATTENTION_KERNELS, PRESETS, RESIDUAL_DTYPES, SewingGPT, attention_kernel, preset
 from dresscode.sewinggpt.sample import Grammar, PatternSampler, SampleConfig
 from dresscode.sewinggpt.train import TrainConfig, decision_mask, launch, train
 from dresscode.tokens import format as F
@@ -129,6 +129,24 @@ def test_an_attention_kernel_preference_changes_no_result_and_is_undone_on_exit(
         attention_kernel("fast")
     with pytest.raises(ValueError, match="attention 'fast'"):
         TrainConfig(attention="fast")
+
+
+def test_a_bfloat16_residual_stream_under_autocast_trains_like_float32_and_changes_nothing_outside_it():
+    model, idx, states, mask = tiny_decoder()
+    seen = []
+    model.blocks[1].register_forward_pre_hook(lambda module, args: seen.append(args[0].dtype))
+    plain = model(idx, states, mask)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        wide = model(idx, states, mask)
+        model.residual_dtype = RESIDUAL_DTYPES["bfloat16"]
+        narrow = model(idx, states, mask)
+    assert seen == [torch.float32, torch.float32, torch.bfloat16]    # the stream between blocks
+    torch.testing.assert_close(narrow.float(), wide.float(), atol=0.05, rtol=0.05)
+    narrow.float().logsumexp(-1).mean().backward()                   # gradients reach every weight, finite
+    assert all(p.grad is not None and torch.isfinite(p.grad).all() for p in model.parameters() if p.requires_grad)
+    torch.testing.assert_close(model(idx, states, mask), plain)      # no autocast: the setting does nothing
+    with pytest.raises(ValueError, match="residual 'half'"):
+        TrainConfig(residual="half")
 
 
 def test_fixed_shape_step_matches_the_dynamic_cache():
