@@ -29,6 +29,12 @@
 # TEXTURE_FROM= trains from scratch (another preset), judged by the shipped model's judge.
 set -uo pipefail
 PART=${1:?sample, texture, texture-bench, texture-start or train}; TEX=${2:-9}; LIMIT=${BENCH_LIMIT:-150}
+# texture runs in the foreground: loading, the 512 set and the judged evaluation take about 3.5 minutes beside the
+# training, so more than 6 minutes of it does not fit a 600 s call (8 ran past it on 2026-12-21; texture-start,
+# detached, runs longer)
+if [ "$PART" = texture ] && awk "BEGIN{exit !($TEX > 6)}"; then
+  echo "texture: $TEX minutes and the judged evaluation do not fit a 600 s call; training 6"; TEX=6
+fi
 mkdir -p /root/site /root/carry/texcache /root/logs /root/stash /root/bench /root/models
 export PYTHONPATH=/root/site:/root/repo PYTHONUNBUFFERED=1 HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1
 save() { cp /root/logs/*.log /root/bench/ 2>/dev/null; tar -C /root/bench -cf "$OUT/speed_$PART.tar" .; }
