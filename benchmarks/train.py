@@ -104,9 +104,10 @@ def _measure(config, *, batch: int, length: int, steps: int, warmup: int, device
     sync()
     t0 = time.perf_counter()
     for _ in range(steps):
-        step()
+        loss = step()
     sync()
     seconds = (time.perf_counter() - t0) / steps
+    last_loss = float(loss.detach())  # same seed, batch and steps for every row: residual dtypes compared on numerics too
     kernels = top_kernels(step, profile, device) if profile else None
     T = tokens.shape[1] - 1
     tokens_per_s = batch * T / seconds
@@ -118,7 +119,7 @@ def _measure(config, *, batch: int, length: int, steps: int, warmup: int, device
             "batch": batch, "length": T, "compile": compile, "step_ms": round(1e3 * seconds, 2),
             "tokens_per_s": round(tokens_per_s), "TFLOP_s": round(flops / 1e12, 2),
             "MFU": round(flops / peak, 4) if device.type == "cuda" else None, "peak_GiB": round(mem, 2),
-            "dropout": config.dropout, **({"compile_mode": compile_mode or "default"} if compile else {}),
+            "dropout": config.dropout, "last_loss": round(last_loss, 4), **({"compile_mode": compile_mode or "default"} if compile else {}),
             **({"top_kernels": kernels} if kernels else {})}
 
 
