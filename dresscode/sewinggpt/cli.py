@@ -176,6 +176,7 @@ def add_sewinggpt_parsers(subparsers, *, train_subparsers=None) -> None:
     p.add_argument("--compile", action="store_true", default=None)
     p.add_argument("--attention", metavar="KERNEL", help="attention kernel tried first: auto (torch's order, "
                    "the default), cudnn (faster on Hopper cards), flash, efficient or math")
+    # model.RESIDUAL_DTYPES' names, spelled out: the parser is built without importing torch
     p.add_argument("--residual", choices=("float32", "bfloat16"), help="the residual stream's dtype under CUDA "
                    "autocast (default float32; bfloat16 moves half the bytes through the layer norms)")
     p.add_argument("--seed", type=int)

@@ -5,7 +5,7 @@ wrap-around, and the mask feathering blurs with wrap-around.
 
 - ``generate``: DDIM from pure noise with classifier-free guidance; one latent, three decoders.
   ``precision``: the U-Net's and decoders' arithmetic (float32, bfloat16, float16, or auto: bfloat16
-  where the device computes it natively); the command line uses auto.
+  on a CPU that computes it natively, float32 elsewhere); the command line uses auto.
 - ``inpaint``: blended latent diffusion. Outside the mask, the latent is reset at every step to the
   original's latent noised to that step's level, so the new content is generated in context; at the
   end the decoded maps are composited in pixel space with a weight that is exactly 0 outside the
@@ -111,16 +111,21 @@ def native_bfloat16(device: torch.device) -> bool:
         return False
 
 
+def check_precision(precision: str, what: str = "precision") -> str:
+    """``precision`` if it is "auto" or a PRECISIONS name, else a TextureError naming ``what`` (the setting)."""
+    if precision != "auto" and precision not in PRECISIONS:
+        raise TextureError(f"{what} {precision!r}: choose auto or one of {', '.join(PRECISIONS)}")
+    return precision
+
+
 def resolve_precision(device: torch.device, precision: str = "auto") -> str:
     """"auto" -> bfloat16 on a CPU that computes it natively, else float32; other names are checked.
 
     Measured (the model card): on a 2-core AVX-512 BF16 CPU a 512 x 512 set took 12.6 s in bfloat16 against
     19.8 s in float32; on an H100 the same small model took 1.35 s against 0.76 s. There each kernel is small and
     the time goes to launches, which autocast's casts add to, so CUDA stays in float32 unless asked."""
-    if precision == "auto":
+    if check_precision(precision) == "auto":
         return "bfloat16" if device.type == "cpu" and native_bfloat16(device) else "float32"
-    if precision not in PRECISIONS:
-        raise TextureError(f"precision {precision!r}: choose auto or one of {', '.join(PRECISIONS)}")
     return precision
 
 

@@ -32,7 +32,7 @@ from dresscode.texture.checkpoint import stage_info
 from dresscode.texture.data import EVAL_SEEDS, JUDGE_SEEDS, MaterialPool, build_pool
 from dresscode.texture.maps import TextureError
 from dresscode.texture.model import PRESETS, TextureConfig, TextureModel
-from dresscode.texture.sample import PRECISIONS
+from dresscode.texture.sample import check_precision
 from dresscode.texture.trainers import (
     LoopSpec,
     decoders_loss,
@@ -90,8 +90,7 @@ class TrainConfig:
     device: str = "auto"
 
     def __post_init__(self):  # a bad name fails here, not after the training it would have judged
-        if self.eval_precision != "auto" and self.eval_precision not in PRECISIONS:
-            raise TextureError(f"eval_precision {self.eval_precision!r}: choose auto or one of {', '.join(PRECISIONS)}")
+        check_precision(self.eval_precision, "eval_precision")
 
 
 @dataclass
