@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -46,7 +47,7 @@ def synthetic_batch(batch: int, length: int, device) -> tuple[torch.Tensor, torc
 
 def measure(config, *, batch: int, length: int, steps: int, warmup: int, device, compile: bool,
             text_length: int, encoder=None, compile_mode: str | None = None, profile: int = 0,
-            attention: str = "auto", residual: str = "float32") -> dict:
+            attention: str = "auto", residual: str = "bfloat16") -> dict:
     with attention_kernel(attention):  # before compiling: the kernel is chosen when the graph is traced
         return {**_measure(config, batch=batch, length=length, steps=steps, warmup=warmup, device=device,
                            compile=compile, text_length=text_length, encoder=encoder, compile_mode=compile_mode,
@@ -120,7 +121,14 @@ def _measure(config, *, batch: int, length: int, steps: int, warmup: int, device
             "tokens_per_s": round(tokens_per_s), "TFLOP_s": round(flops / 1e12, 2),
             "MFU": round(flops / peak, 4) if device.type == "cuda" else None, "peak_GiB": round(mem, 2),
             "dropout": config.dropout, "last_loss": round(last_loss, 4), **({"compile_mode": compile_mode or "default"} if compile else {}),
+            **({"inductor_env": tuning} if (tuning := inductor_env()) else {}),
             **({"top_kernels": kernels} if kernels else {})}
+
+
+def inductor_env() -> dict:
+    """The compiler settings given by environment (TORCHINDUCTOR_*, e.g. COORDINATE_DESCENT_TUNING=1), so a
+    row says what it was measured with."""
+    return {k: v for k, v in sorted(os.environ.items()) if k.startswith("TORCHINDUCTOR_") and not k.endswith("_DIR")}
 
 
 def top_kernels(step, count: int, device) -> list[list]:
@@ -159,8 +167,9 @@ def main(argv=None) -> int:
     p.add_argument("--compile-mode", help="torch.compile mode, e.g. max-autotune-no-cudagraphs (default: default)")
     p.add_argument("--attention", nargs="+", default=["auto"], choices=ATTENTION_KERNELS,
                    help="attention kernel(s) tried first, each measured (auto: torch's order; cudnn: Hopper's fastest)")
-    p.add_argument("--residual", nargs="+", default=["float32"], choices=list(RESIDUAL_DTYPES),
-                   help="residual stream dtype(s) under autocast, each measured (the trainer's --residual)")
+    p.add_argument("--residual", nargs="+", default=["bfloat16"], choices=list(RESIDUAL_DTYPES),
+                   help="residual stream dtype(s) under autocast, each measured (the trainer's --residual; "
+                   "its default, bfloat16)")
     p.add_argument("--dropout", type=float, help="override the presets' dropout (the paper preset: 0.1)")
     p.add_argument("--profile", type=int, default=0, metavar="N", help="list the N costliest kernels of a step")
     p.add_argument("--text-encoder", help="run this frozen text encoder each step too (e.g. minilm)")
