@@ -178,7 +178,7 @@ def add_sewinggpt_parsers(subparsers, *, train_subparsers=None) -> None:
                    "the default), cudnn (faster on Hopper cards), flash, efficient or math")
     # model.RESIDUAL_DTYPES' names, spelled out: the parser is built without importing torch
     p.add_argument("--residual", choices=("float32", "bfloat16"), help="the residual stream's dtype under CUDA "
-                   "autocast (default float32; bfloat16 moves half the bytes through the layer norms)")
+                   "autocast (default bfloat16: half the bytes through the layer norms and adds; float32 as before 2026-12-21)")
     p.add_argument("--seed", type=int)
     p.add_argument("--nproc", type=int, default=1, help="processes (GPUs) for DDP through torchrun")
     p.add_argument("--resume", action="store_true", help="go on from RUN_DIR/resume")

@@ -63,7 +63,8 @@ class TrainConfig:
     device: str = "auto"              # auto / cpu / cuda
     compile: bool = False             # torch.compile the model (CUDA)
     attention: str = "auto"           # the attention kernel tried first (model.ATTENTION_KERNELS; cudnn on Hopper)
-    residual: str = "float32"         # the residual stream's dtype under CUDA autocast: float32 or bfloat16
+    residual: str = "bfloat16"        # the residual stream's dtype under CUDA autocast (float32 or bfloat16): bf16
+    #                                   measured +3 MFU points at the paper's size on an H100 and an H200, same loss
     text_encoder: str = "minilm"      # dresscode.text name, or "hashing[:dim]" (tests)
     workers: int = 2                  # DataLoader workers per process
     bucket_batches: int = 64          # length-sorting window of the loader, in batches

@@ -7,7 +7,10 @@
 #         in a 600 s call (loading, the 512 set and the judged evaluation take about 3.5 min: 8 ran past it).
 # Training MFU (compiled only, dropout 0, a process each, saved after each, in this order; the call's limit may
 # cut the last): the paper preset at batch 128 with a float32 and a bfloat16 residual stream (the profile of its
-# costliest kernels too), the 12 x 1024 variant at batch 128 both ways, then the paper preset with max-autotune.
+# costliest kernels too; PAPER_LIMIT s, default 240: compiling on the H200's machine took longer than 200 s for the
+# pair), the 12 x 1024 variant at batch 128 both ways, then the paper's 4-head variant with the bfloat16 stream.
+# Inductor's max-autotune and coordinate-descent tuning do not finish compiling the paper's 24 layers inside a call
+# (2026-12-21: 4 and 7 minutes of max-autotune, 150 s of coordinate descent), so they are not in the list.
 # Carries .carry/models, .carry/gpu1, .carry/texcache and .carry/prompts (see session_speed.sh).
 #   BENCH_LIMIT=45 MFU_LIMIT=200 CALL_LIMIT=575 bash infra/gpu/session_short.sh TEXTURE_MINUTES
 set -uo pipefail
@@ -22,11 +25,12 @@ mfu() {  # NAME BENCHMARK_ARGS...: at most MFU_LIMIT s (or what the call has lef
     --json "/root/bench/$name.json" 2>&1 | grep -v '^W' | tail -4 | cut -c1-900
   tar -C /root/bench -cf "$OUT/speed_mfu.tar" .
 }
-training_mfu() {
+training_mfu() {  # measured on both cards on 2026-12-21 (docs/benchmarks/gpu-2026-12-21-b)
   nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee /root/bench/card.txt
-  mfu train_paper_residual --preset paper --batch 128 --residual float32 bfloat16 --profile 12
+  MFU_LIMIT=${PAPER_LIMIT:-240} mfu train_paper_residual --preset paper --batch 128 --residual float32 bfloat16 \
+    --profile 12
   mfu train_wide_residual --preset --variant 12x1024x16x4096 --batch 128 --residual float32 bfloat16
-  mfu train_paper_autotune --preset paper --batch 128 --residual bfloat16 --compile-mode max-autotune-no-cudagraphs
+  mfu train_paper_4heads_bf16 --preset --variant 24x512x4x2048 --batch 128 --residual bfloat16
 }
 if [ "$TEX" != 0 ]; then
   TEXTURE_PRESET=small-f4 TEXTURE_STAGES=unet TEXTURE_FLAGS="--shares 0,0,1,0 --spectrum-weight 4" \
