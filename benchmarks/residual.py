@@ -3,8 +3,9 @@
 On a GPU the trainer runs under CUDA bf16 autocast, where ``TrainConfig.residual`` picks the stream's dtype
 (bfloat16 by default since 2026-12-21: +3 MFU points at the paper's size, ``docs/benchmarks/gpu-2026-12-21-b``).
 This runs the whole trainer under the CPU's bf16 autocast, which casts the same operations, once per residual
-dtype, and compares the loss curves: the mean train loss of the last rows, the final validation loss, and the
-largest gap between the curves. It writes both runs, ``residual.json`` and ``residual.png`` (the two curves).
+dtype, and compares the loss curves: the mean train loss of the last five rows, the final validation loss, and the
+largest gap between the curves. It writes both runs (OUT/float32, OUT/bfloat16: checkpoints, metrics), the report
+``residual.json`` and ``residual.png`` (the two curves, and their difference below them).
 
     python -m benchmarks.residual TOKENS_DIR --out out/bench/residual --steps 400 --layers 12 --d 128
 """
