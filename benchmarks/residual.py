@@ -42,13 +42,18 @@ def run_pair(tokens: Path, out: Path, *, steps: int, batch: int, layers: int, d:
         tail = [loss for _, loss in curves[residual][-5:]]
         report["runs"][residual] = {"seconds": round(time.perf_counter() - t0, 1),
                                     "train_loss_last5": round(sum(tail) / len(tail), 4),
-                                    "val_loss": round(float(summary.get("val_loss", float("nan"))), 4)}
+                                    "val_loss": round(_or_nan(summary.get("val_loss")), 4)}
     gaps = [abs(a - b) for (_, a), (_, b) in zip(curves["float32"], curves["bfloat16"])]
     f32, b16 = report["runs"]["float32"], report["runs"]["bfloat16"]
     report["max_curve_gap"] = round(max(gaps), 4)
     report["val_loss_ratio_bf16_over_f32"] = round(b16["val_loss"] / f32["val_loss"], 4)
     plot(curves, out / "residual.png", title=f"{layers} x {d}, batch {batch}: residual stream dtype, CPU bf16 autocast")
     return report
+
+
+def _or_nan(value) -> float:
+    """The summary's validation loss is None when no validation batch had a decision token."""
+    return float("nan") if value is None else float(value)
 
 
 def plot(curves: dict, path: Path, title: str) -> None:
@@ -89,7 +94,6 @@ def main(argv=None) -> int:
     report = run_pair(args.tokens, args.out, steps=args.steps, batch=args.batch, layers=args.layers, d=args.d,
                       heads=args.heads, threads=args.threads, text_encoder=args.text_encoder,
                       log_every=args.log_every)
-    args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "residual.json").write_text(json.dumps(report, indent=2))
     print(json.dumps(report))
     return 0

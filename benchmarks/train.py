@@ -47,7 +47,7 @@ def synthetic_batch(batch: int, length: int, device) -> tuple[torch.Tensor, torc
 
 def measure(config, *, batch: int, length: int, steps: int, warmup: int, device, compile: bool,
             text_length: int, encoder=None, compile_mode: str | None = None, profile: int = 0,
-            attention: str = "auto", residual: str = "bfloat16") -> dict:
+            attention: str = "auto", residual: str = TrainConfig.residual) -> dict:
     with attention_kernel(attention):  # before compiling: the kernel is chosen when the graph is traced
         return {**_measure(config, batch=batch, length=length, steps=steps, warmup=warmup, device=device,
                            compile=compile, text_length=text_length, encoder=encoder, compile_mode=compile_mode,
@@ -167,9 +167,8 @@ def main(argv=None) -> int:
     p.add_argument("--compile-mode", help="torch.compile mode, e.g. max-autotune-no-cudagraphs (default: default)")
     p.add_argument("--attention", nargs="+", default=["auto"], choices=ATTENTION_KERNELS,
                    help="attention kernel(s) tried first, each measured (auto: torch's order; cudnn: Hopper's fastest)")
-    p.add_argument("--residual", nargs="+", default=["bfloat16"], choices=list(RESIDUAL_DTYPES),
-                   help="residual stream dtype(s) under autocast, each measured (the trainer's --residual; "
-                   "its default, bfloat16)")
+    p.add_argument("--residual", nargs="+", default=[TrainConfig.residual], choices=list(RESIDUAL_DTYPES),
+                   help="residual stream dtype(s) under autocast, each measured (default: the trainer's)")
     p.add_argument("--dropout", type=float, help="override the presets' dropout (the paper preset: 0.1)")
     p.add_argument("--profile", type=int, default=0, metavar="N", help="list the N costliest kernels of a step")
     p.add_argument("--text-encoder", help="run this frozen text encoder each step too (e.g. minilm)")
