@@ -40,7 +40,7 @@ from dresscode.data.atomic import atomic_write_text, atomic_write_with, sweep_te
 from dresscode.data.sources import IngestItem, ItemKind, Layout, check_unique_ids, plan_source, read_regular
 from dresscode.errors import PatternError, is_transient
 from dresscode.pattern.core import Pattern
-from dresscode.pattern.spec import dumps_pattern, load_pattern, pattern_from_spec
+from dresscode.pattern.spec import dumps_pattern, load_pattern, pattern_from_spec, unique_keys
 from dresscode.pattern.validate import find_problems
 
 Progress = Callable[[int], None]  # called with the number of garments just finished
@@ -88,15 +88,16 @@ def read_spec(path: str, sha256: str = ""):
     """The parsed JSON of a spec or template file whose bytes have ``sha256`` (when given).
 
     Raises :class:`PatternError` (unreadable, not a regular file, too large, changed since planned,
-    invalid JSON), ``UnicodeDecodeError``, ``RecursionError`` (nested too deeply) or ``OverflowError``
-    (an integer beyond 64 bits): :func:`quarantine_reason` names each with the file."""
+    invalid JSON, a key twice in one object), ``UnicodeDecodeError``, ``RecursionError`` (nested too
+    deeply) or ``OverflowError`` (an integer beyond 64 bits): :func:`quarantine_reason` names each with
+    the file."""
     data = read_regular(path)
     if sha256 and hashlib.sha256(data).hexdigest() != sha256:
         raise PatternError("changed since the dataset was planned (re-run to ingest it)", kind="changed",
                            source=path)
     text = data.decode("utf-8")
     try:
-        return json.loads(text, parse_int=_parse_int)
+        return json.loads(text, parse_int=_parse_int, object_pairs_hook=unique_keys(path))
     except json.JSONDecodeError as exc:
         raise PatternError(f"invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}",
                            kind="invalid_json", source=path) from None

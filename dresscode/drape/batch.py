@@ -4,7 +4,12 @@ Sources: one spec file, a dataset (``manifest.parquet`` + ``specs/<id>.json``, d
 or ``"library"`` (samples of the project's templates, written to ``OUT/specs`` first). Every garment
 goes to ``OUT/<garment_id>/`` (garment.glb, garment.obj/.mtl, stats.json); a finished garment whose
 ``stats.json`` carries the same key (spec sha256, body, config) is reused, not re-draped. A garment
-that fails is recorded with its reason; it never stops the batch.
+that fails is recorded with its reason; it never stops the batch. A spec is validated before it is
+meshed (the checks of ingest): an invalid one is a row of reason "pattern" naming the problem, and
+nothing is simulated.
+
+Every garment id of a plan is a safe file name (:func:`dresscode.data.sources.check_garment_id`) and
+every path a plan writes resolves inside OUT; a plan that breaks either is refused whole.
 
     items = plan_items("library", "out/drape", per_category=2)
     row = drape_item(items[0], DrapeConfig())
@@ -25,7 +30,8 @@ import numpy as np
 
 from dresscode.data.atomic import atomic_write_text, atomic_write_with
 from dresscode.drape.config import DrapeConfig
-from dresscode.errors import DressCodeError
+from dresscode.drape.quality import FailureReason
+from dresscode.errors import DressCodeError, PatternError
 
 __all__ = ["DrapeItem", "body_key", "drape_batch", "drape_item", "drape_key", "plan_items", "write_manifest"]
 
@@ -61,15 +67,27 @@ def drape_key(item: DrapeItem, config: DrapeConfig, body_path: str | None) -> st
 def plan_items(source: str, out: str | os.PathLike, *, per_category: int = 2, seed: int = 0,
                limit: int | None = None) -> list[DrapeItem]:
     """The garments of ``source`` (a spec file, a dataset folder or "library") -> DrapeItems."""
+    from dresscode.data.sources import check_garment_id, garment_id_from
+
     out = Path(out)
     if source == "library":
         items = _library_items(out, per_category, seed)
     elif Path(source).is_file():
         p = Path(source)
-        items = [DrapeItem(p.stem, str(p), str(out), "", _sha256(p))]
+        items = [DrapeItem(garment_id_from(p.stem), str(p), str(out), "", _sha256(p))]
     else:
         items = _dataset_items(source, out)
+    for item in items:
+        check_garment_id(item.garment_id, source=source)
+        _check_inside(out, item.out_dir, item.garment_id)
     return items[:limit] if limit is not None else items
+
+
+def _check_inside(out: Path, path: str | os.PathLike, garment_id: str) -> None:
+    """Refuse a path that does not resolve inside ``out`` (symbolic links followed)."""
+    root, resolved = out.resolve(), Path(path).resolve()
+    if resolved != root and root not in resolved.parents:
+        raise DressCodeError(f"{path}: garment {garment_id!r} would be written outside {out}")
 
 
 def _library_items(out: Path, per_category: int, seed: int) -> list[DrapeItem]:
@@ -89,6 +107,7 @@ def _library_items(out: Path, per_category: int, seed: int) -> list[DrapeItem]:
             pattern = Template.from_spec(specs[name], name=name).sample(rng).pattern
             gid = f"{name}_{seed}_{k:04d}"
             path = out / "specs" / f"{gid}.json"
+            _check_inside(out, path, gid)
             text = dumps_pattern(pattern.with_(name=gid))
             if not path.exists() or path.read_text() != text:
                 atomic_write_text(path, text)
@@ -124,6 +143,7 @@ def drape_item(item: DrapeItem, config: DrapeConfig, *, body_path: str | None = 
     from dresscode.drape.export import write_garment
     from dresscode.drape.run import drape_pattern
     from dresscode.pattern.spec import load_pattern
+    from dresscode.pattern.validate import find_problems
 
     key = drape_key(item, config, body_path)
     stats_path = Path(item.out_dir) / "stats.json"
@@ -134,10 +154,15 @@ def drape_item(item: DrapeItem, config: DrapeConfig, *, body_path: str | None = 
     started = time.perf_counter()
     try:
         pattern = load_pattern(item.spec_path)
+        problems = find_problems(pattern, first_only=True)
+        if problems:  # what ingest rejects is never meshed nor simulated
+            raise problems[0]
         result = drape_pattern(pattern.with_(name=item.garment_id), _body(body_path), config=config, device=device)
     except DressCodeError as err:  # PatternError, DrapeError (meshing), BodyError: this garment only
-        stats = {"ok": False, "reason": getattr(err, "kind", None) or getattr(getattr(err, "reason", None), "value", "error"),
-                 "message": str(err), "seconds": round(time.perf_counter() - started, 3), "key": key}
+        reason = FailureReason.PATTERN.value if isinstance(err, PatternError) else \
+            getattr(getattr(err, "reason", None), "value", None) or getattr(err, "kind", None) or "error"
+        stats = {"ok": False, "reason": reason, "message": str(err), "seconds": round(time.perf_counter() - started, 3),
+                 "key": key}
         atomic_write_text(stats_path, json.dumps(stats, indent=2) + "\n")
         return _row(item, stats, key, cached=False)
     paths = write_garment(result, item.out_dir, body=False)

@@ -6,13 +6,22 @@ precomputes every edge, label and name position there. A :class:`SheetFrame` map
 pixels; the SVG and PNG writers only paint. Stitches are shown by matching colours: both edges of a
 stitch get one palette colour, chosen by :func:`stitch_colours` so that stitches meeting on a panel
 differ; free edges are black.
+
+Drawing is bounded: a pattern past the count, number and curvature limits of validation is a
+:class:`PatternError` (:func:`dresscode.pattern.validate.check_limits` with ``DRAW_LIMITS``: a drawing
+scales to its pixel budget, so its size limits are far wider than a garment's, and an implausible
+pattern, such as an early model's sample that validation rejects, can still be looked at), a sheet never has more than ``MAX_SHEET_PIXELS``
+(a larger one is drawn at the scale that fits), the outline that places names and labels has at
+most ``OUTLINE_POINTS`` points (plus two per edge), and every text the SVG holds is escaped, with
+the characters XML cannot hold (NUL, other control characters, lone surrogates) replaced by U+FFFD.
 """
 
 from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
+import re
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
 from xml.sax.saxutils import escape, quoteattr
@@ -23,6 +32,15 @@ from dresscode.data.atomic import atomic_write_text, atomic_write_with
 from dresscode.errors import PatternError
 from dresscode.pattern import geometry as geo
 from dresscode.pattern.core import Pattern
+from dresscode.pattern.validate import DEFAULT_VALIDATION, check_limits
+
+MAX_SHEET_PIXELS = 1 << 24  # width x height of one drawing, px (16.8 MP: 50 MB of RGB; the PNG is painted at
+                            # supersample^2 that size). Real garments take 2 MP at 5 px/cm
+DRAW_LIMITS = replace(DEFAULT_VALIDATION, max_panel_extent_cm=1e6, max_coordinate_cm=1e6)  # 10 km: the cost
+                                                  # of a drawing does not grow with the garment's size
+OUTLINE_POINTS = 4096  # points (plus two per edge) of the outline that places a panel's name and labels:
+                       # every panel of a real garment has fewer at the 1.5 cm spacing they are placed with
+_NOT_XML = re.compile("[^\t\n\r\x20-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")  # outside XML 1.0's Char
 
 # Qualitative palette for stitches: saturated, dark enough to read on the light fill, no greys
 # (free edges are black). Ordered so that consecutive entries differ strongly in hue.
@@ -156,6 +174,7 @@ def layout_sheet(pattern: Pattern, style: SheetStyle = SheetStyle()) -> SheetLay
     names = pattern.ordered_panel_names()
     if not names:
         raise PatternError("nothing to draw: no panels", kind="empty_pattern", source=pattern.source)
+    check_limits(pattern, DRAW_LIMITS)
     local = [_edge_arrays(pattern.panel(n)) for n in names]  # (starts, controls, ends) in panel cm, y up
     outlines = [_sample_edges(*edges, _curve_counts(edges[1], style.curve_samples - 1)) for edges in local]
     lo = np.array([o.min(0) for o in outlines])  # (n, 2)
@@ -245,9 +264,9 @@ def _pack(sizes: np.ndarray, style: SheetStyle) -> tuple[np.ndarray, tuple[float
 
 def _place_panel(name: str, starts, controls, ends, outline, style: SheetStyle) -> PlacedPanel:
     """Name and edge-label positions of one panel already moved onto the sheet."""
-    spacing = 1.5  # cm between points of the outline used for fit and clearance tests
-    dense = _sample_edges(starts, controls, ends,
-                          np.maximum(np.ceil(np.linalg.norm(ends - starts, axis=1) / spacing), 2).astype(int))
+    chords = np.linalg.norm(ends - starts, axis=1)
+    spacing = max(1.5, float(chords.sum()) / OUTLINE_POINTS)  # cm between points of the fit and clearance outline
+    dense = _sample_edges(starts, controls, ends, np.maximum(np.ceil(chords / spacing), 2).astype(int))
     name_at, name_font = _name_position(dense, name, style)
     label_at, shown = _edge_labels(starts, controls, ends, dense, name_at, len(name) * 0.56 * name_font,
                                    name_font, style)
@@ -258,7 +277,10 @@ def _place_panel(name: str, starts, controls, ends, outline, style: SheetStyle) 
 
 
 def _inside(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
-    """Even-odd point-in-polygon: points (k, 2), polygon (m, 2) -> (k,) bool."""
+    """Even-odd point-in-polygon: points (k, 2), polygon (m, 2) -> (k,) bool (points in chunks of bounded size)."""
+    rows = max(geo.PAIR_CHUNK // len(polygon), 1)
+    if len(points) > rows:
+        return np.concatenate([_inside(points[lo:lo + rows], polygon) for lo in range(0, len(points), rows)])
     a, b = polygon, np.roll(polygon, -1, axis=0)
     py = points[:, None, 1]
     crosses = (a[None, :, 1] > py) != (b[None, :, 1] > py)  # (k, m)
@@ -313,15 +335,16 @@ def _edge_labels(starts, controls, ends, dense, name_at, name_w, name_h, style: 
     inward = sign * np.stack([-chord[:, 1], chord[:, 0]], 1) / length[:, None]  # tangent at t=0.5 is the chord
     font = style.edge_font_cm
     at = mid + inward * (0.5 * style.stitch_width_cm + 0.75 * font)
-    clearance = geo.polyline_distance(at, np.concatenate([dense, dense[:1]]))
     half = np.array([0.32 * font * 2 + 0.2, 0.5 * font + 0.1])  # up to two digits
-    ok = (clearance > 0.55 * font) & _inside(at, dense) & (length > 1.2 * font)
-    boxes = [(name_at, np.array([0.5 * name_w, 0.5 * name_h]))]
+    ok = length > 1.2 * font  # the costlier tests only for edges long enough
+    ok[ok] = geo.clear_of_polyline(at[ok], np.concatenate([dense, dense[:1]]), 0.55 * font) & _inside(at[ok], dense)
+    centres, halves = np.zeros((len(at) + 1, 2)), np.zeros((len(at) + 1, 2))  # boxes taken: the name, then labels
+    centres[0], halves[0], taken = name_at, (0.5 * name_w, 0.5 * name_h), 1
     shown = np.zeros(len(at), dtype=bool)
     for i in np.argsort(-length, kind="stable"):
-        if ok[i] and all((np.abs(at[i] - c) >= half + h).any() for c, h in boxes):
+        if ok[i] and not (np.abs(at[i] - centres[:taken]) < half + halves[:taken]).all(axis=1).any():
             shown[i] = True
-            boxes.append((at[i], half))
+            centres[taken], halves[taken], taken = at[i], half, taken + 1
     return at, shown
 
 
@@ -348,13 +371,18 @@ class SheetFrame:
 
 def sheet_frame(layout: SheetLayout, *, px_per_cm: float | None = None, size: tuple[int, int] | None = None,
                 style: SheetStyle = SheetStyle()) -> SheetFrame:
-    """The frame for a fixed scale (``px_per_cm``, default 5) or one fitted and centred into ``size``."""
+    """The frame for a fixed scale (``px_per_cm``, default 5) or one fitted and centred into ``size``.
+
+    A fixed scale that would make more than ``MAX_SHEET_PIXELS`` is lowered until the sheet fits (the
+    scale bar follows it); a ``size`` of more pixels than that is a ValueError."""
     header = style.header_px if style.header else 0
     w_cm, h_cm = layout.size_cm
     if size is None:
         scale = 5.0 if px_per_cm is None else float(px_per_cm)
         if not scale > 0:
             raise ValueError(f"px_per_cm must be positive, got {px_per_cm}")
+        while math.ceil(w_cm * scale) * (math.ceil(h_cm * scale) + header) > MAX_SHEET_PIXELS:
+            scale *= 0.99 * math.sqrt(MAX_SHEET_PIXELS / (math.ceil(w_cm * scale) * (math.ceil(h_cm * scale) + header)))
         return SheetFrame(scale, (0.0, float(header)), (int(math.ceil(w_cm * scale)),
                                                         int(math.ceil(h_cm * scale)) + header), header)
     if px_per_cm is not None:
@@ -362,6 +390,8 @@ def sheet_frame(layout: SheetLayout, *, px_per_cm: float | None = None, size: tu
     width, height = int(size[0]), int(size[1])
     if width <= 0 or height <= header:
         raise ValueError(f"image size {size} leaves no room for the drawing (caption {header} px)")
+    if width * height > MAX_SHEET_PIXELS:
+        raise ValueError(f"image size {size} is more than {MAX_SHEET_PIXELS} pixels")
     scale = min(width / w_cm, (height - header) / h_cm)
     origin = ((width - w_cm * scale) / 2, header + (height - header - h_cm * scale) / 2)
     return SheetFrame(scale, origin, (width, height), header)
@@ -388,6 +418,16 @@ def _paint_order(layout: SheetLayout, placed: PlacedPanel) -> tuple[list[int], l
 
 
 # --- SVG ------------------------------------------------------------------------------------------
+
+def _xml_chars(text: str) -> str:
+    """``text`` with each character that XML cannot hold replaced by U+FFFD."""
+    return _NOT_XML.sub("\ufffd", text)
+
+
+def _xml(text: str) -> str:
+    """``text`` as XML character data (escaped)."""
+    return escape(_xml_chars(text))
+
 
 def _num(x: float) -> str:
     return f"{x:.2f}".rstrip("0").rstrip(".")
@@ -427,7 +467,7 @@ def pattern_to_svg(pattern: Pattern, *, scale_px_per_cm: float = 4.0, style: She
     width, height = frame.size
     out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}px" height="{height}px" '
            f'viewBox="0 0 {width} {height}">',
-           f"<title>{escape(layout.pattern_name)}</title>",
+           f"<title>{_xml(layout.pattern_name)}</title>",
            "<style>text{font-family:Helvetica,Arial,sans-serif}"
            f".halo{{paint-order:stroke;stroke:{style.fill};stroke-linejoin:round}}</style>",
            f'<rect width="{width}" height="{height}" fill="{style.background}"/>']
@@ -443,7 +483,7 @@ def pattern_to_svg(pattern: Pattern, *, scale_px_per_cm: float = 4.0, style: She
 def _svg_panel(layout: SheetLayout, placed: PlacedPanel, frame: SheetFrame, style: SheetStyle) -> list[str]:
     """One panel's ``<g>``: filled outline, free edges, corner dots, stitched edges, labels."""
     free_w, stitch_w = frame.stroke_px(style.free_width_cm, style), frame.stroke_px(style.stitch_width_cm, style)
-    out = [f'<g id={quoteattr("panel-" + placed.name)}>',
+    out = [f'<g id={quoteattr(_xml_chars("panel-" + placed.name))}>',
            f'<path class="panel" d="{_svg_panel_path(frame, placed)}" fill="{style.fill}" stroke="none"/>']
     free, stitched = _paint_order(layout, placed)
     for i in free:
@@ -470,7 +510,7 @@ def _svg_panel(layout: SheetLayout, placed: PlacedPanel, frame: SheetFrame, styl
         p = frame.to_px(placed.name_at)
         out.append(f'<text class="panel-name halo" x="{_num(p[0])}" y="{_num(p[1])}" font-size="{_num(name_px)}" '
                    f'stroke-width="{_num(name_px * 0.24)}" fill="#222222" '
-                   f'text-anchor="middle" dominant-baseline="central">{escape(placed.name)}</text>')
+                   f'text-anchor="middle" dominant-baseline="central">{_xml(placed.name)}</text>')
     out.append("</g>")
     return out
 
@@ -505,8 +545,8 @@ def _scale_bar(frame: SheetFrame) -> tuple[float, float, float]:
 
 def _svg_header(layout: SheetLayout, frame: SheetFrame, style: SheetStyle) -> list[str]:
     out = [f'<g id="legend"><text x="16" y="22" font-size="18" font-weight="bold" fill="#111111">'
-           f"{escape(layout.pattern_name)}</text>",
-           f'<text x="16" y="41" font-size="12" fill="#555555">{escape(_caption(layout, style))}</text>']
+           f"{_xml(layout.pattern_name)}</text>",
+           f'<text x="16" y="41" font-size="12" fill="#555555">{_xml(_caption(layout, style))}</text>']
     x0, y, length = _scale_bar(frame)
     for k in range(5):  # alternating black / white 2 cm blocks
         fill = "#111111" if k % 2 == 0 else "#ffffff"
@@ -649,6 +689,9 @@ def contact_sheet_image(patterns: list[Pattern], *, columns: int = 4, cell_px: i
     titles = [p.name for p in patterns] if titles is None else list(titles)
     columns = min(columns, len(patterns))
     rows = -(-len(patterns) // columns)
+    if columns * cell_px * rows * cell_px > MAX_SHEET_PIXELS:
+        raise ValueError(f"a contact sheet of {len(patterns)} patterns in {cell_px} px cells is more than "
+                         f"{MAX_SHEET_PIXELS} pixels")
     title_px = max(14, cell_px // 12)
     sheet = Image.new("RGB", (columns * cell_px, rows * cell_px), "#ffffff")
     draw = ImageDraw.Draw(sheet)

@@ -16,6 +16,7 @@ from dresscode.pattern import tolerances as tol
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
 _GL_T = 0.5 * (_GL_X + 1.0)
 _GL_W = 0.5 * _GL_W
+PAIR_CHUNK = 1 << 16  # pairs (segment-segment, point-segment) tested at once: bounds the working memory
 
 
 # --- edge frames and Bezier evaluation -----------------------------------------------------------
@@ -91,14 +92,48 @@ def quadratic_t_at_length_fraction(p0, c, p1, fraction: float, samples: int = 25
 
 
 def polyline_distance(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
-    """Distance of each point (m, 2) to a polyline (k, 2) -> (m,)."""
+    """Distance of each point (m, 2) to a polyline (k, 2) -> (m,).
+
+    The points go in chunks of at most ``PAIR_CHUNK`` point-segment pairs: memory O(m + k + chunk)."""
     a, b = polyline[:-1], polyline[1:]  # (k-1, 2)
     ab = b - a
     denom = np.maximum((ab * ab).sum(1), 1e-30)
-    ap = points[:, None, :] - a[None]  # (m, k-1, 2)
-    u = np.clip((ap * ab[None]).sum(-1) / denom[None], 0.0, 1.0)
-    closest = a[None] + u[..., None] * ab[None]
-    return np.linalg.norm(points[:, None, :] - closest, axis=-1).min(axis=1)
+    rows = max(PAIR_CHUNK // max(len(a), 1), 1)
+    out = []
+    for lo in range(0, max(len(points), 1), rows):
+        p = points[lo:lo + rows]
+        ap = p[:, None, :] - a[None]  # (rows, k-1, 2)
+        u = np.clip((ap * ab[None]).sum(-1) / denom[None], 0.0, 1.0)
+        closest = a[None] + u[..., None] * ab[None]
+        out.append(np.linalg.norm(p[:, None, :] - closest, axis=-1).min(axis=1))
+    return np.concatenate(out)
+
+
+def clear_of_polyline(points: np.ndarray, polyline: np.ndarray, distance: float) -> np.ndarray:
+    """(m,) bool: whether each point (m, 2) lies farther than ``distance`` from a polyline (k, 2).
+
+    The decision ``polyline_distance(points, polyline) > distance``, with the same arithmetic on the
+    pairs that can decide it: a segment within ``distance`` of a point has its midpoint within
+    ``distance`` plus half the longest segment, so a k-d tree of the midpoints picks them
+    (O((m + k) log k), not O(m k))."""
+    from scipy.spatial import cKDTree
+
+    a, b = polyline[:-1], polyline[1:]  # (k-1, 2)
+    if not len(points) or not len(a):
+        return np.ones(len(points), dtype=bool)
+    ab = b - a
+    denom = np.maximum((ab * ab).sum(1), 1e-30)
+    reach = distance + 0.5 * float(np.sqrt(denom.max()))
+    near = cKDTree(0.5 * (a + b)).query_ball_point(points, reach * (1 + 1e-9))
+    counts = np.array([len(n) for n in near], dtype=np.int64)
+    p = np.repeat(np.arange(len(points)), counts)  # (pairs,) point of each candidate pair ...
+    s = np.fromiter((j for n in near for j in n), dtype=np.int64, count=int(counts.sum()))  # ... and segment
+    ap = points[p] - a[s]
+    u = np.clip((ap * ab[s]).sum(-1) / denom[s], 0.0, 1.0)
+    d = np.linalg.norm(points[p] - (a[s] + u[..., None] * ab[s]), axis=-1)
+    nearest = np.full(len(points), np.inf)
+    np.minimum.at(nearest, p, d)
+    return nearest > distance
 
 
 def curve_deviation(curve_a: np.ndarray, curve_b: np.ndarray) -> float:
@@ -160,11 +195,36 @@ def circle_relative_height(chord: float, radius: float, large_arc: bool, right: 
 
 
 def arc_to_quadratics(p0, pm, p1, *, tolerance: float, max_segments: int = 64):
-    """Approximate the circular arc p0 -> pm -> p1 by quadratic segments within ``tolerance``.
+    """Approximate the circular arc p0 -> pm -> p1 by the fewest segments of :func:`arc_segments`
+    (at most ``max_segments``) within ``tolerance``.
+
+    A count whose first segment already strays farther than ``tolerance`` from the arc is passed over
+    without measuring the others (the deviation is at least that far): an arc that needs many
+    segments costs one short measurement per count tried. Returns (segments, max_deviation) like
+    :func:`cubic_to_quadratics`.
+    """
+    for count in range(1, max_segments + 1):
+        arc, segs, pts = _arc_pieces(p0, pm, p1, count)
+        if count < max_segments and polyline_distance(pts[0], arc).max() > tolerance:
+            continue
+        dev = curve_deviation(arc, np.concatenate(pts))
+        if dev <= tolerance or count == max_segments:
+            return segs, dev
+    raise AssertionError("unreachable")
+
+
+def arc_segments(p0, pm, p1, count: int):
+    """The circular arc p0 -> pm -> p1 as ``count`` quadratic segments of equal angle.
 
     Each segment's control point is the intersection of the arc tangents at its ends.
-    Returns (segments, max_deviation) like :func:`cubic_to_quadratics`.
+    Returns (segments as (p0, c, p1) absolute points, max deviation from the arc in cm).
     """
+    arc, segs, pts = _arc_pieces(p0, pm, p1, count)
+    return segs, curve_deviation(arc, np.concatenate(pts))
+
+
+def _arc_pieces(p0, pm, p1, count: int):
+    """(the arc sampled (65, 2), its ``count`` segments, each segment sampled (65, 2))."""
     p0, pm, p1 = (np.asarray(p, float) for p in (p0, pm, p1))
     centre, radius = circle_through(p0, pm, p1)
     a0 = np.arctan2(*(p0 - centre)[::-1])
@@ -175,23 +235,19 @@ def arc_to_quadratics(p0, pm, p1, *, tolerance: float, max_segments: int = 64):
     sweep = (a1 - a0) % (2 * np.pi) if ccw else -((a0 - a1) % (2 * np.pi))
     dense_angles = a0 + sweep * _DENSE
     arc = centre + radius * np.stack([np.cos(dense_angles), np.sin(dense_angles)], 1)
-    for count in range(1, max_segments + 1):
-        phi = sweep / count
-        segs, pts = [], []
-        for i in range(count):
-            b0, b1 = a0 + i * phi, a0 + (i + 1) * phi
-            q0 = centre + radius * np.array([np.cos(b0), np.sin(b0)])
-            q1 = centre + radius * np.array([np.cos(b1), np.sin(b1)])
-            mid = 0.5 * (b0 + b1)
-            c = centre + radius / np.cos(phi / 2) * np.array([np.cos(mid), np.sin(mid)])
-            segs.append((q0, c, q1))
-            pts.append(quadratic_points(q0, c, q1, _DENSE))
-        segs[0] = (p0, segs[0][1], segs[0][2])
-        segs[-1] = (segs[-1][0], segs[-1][1], p1)
-        dev = curve_deviation(arc, np.concatenate(pts))
-        if dev <= tolerance or count == max_segments:
-            return segs, dev
-    raise AssertionError("unreachable")
+    phi = sweep / count
+    segs, pts = [], []
+    for i in range(count):
+        b0, b1 = a0 + i * phi, a0 + (i + 1) * phi
+        q0 = centre + radius * np.array([np.cos(b0), np.sin(b0)])
+        q1 = centre + radius * np.array([np.cos(b1), np.sin(b1)])
+        mid = 0.5 * (b0 + b1)
+        c = centre + radius / np.cos(phi / 2) * np.array([np.cos(mid), np.sin(mid)])
+        segs.append((q0, c, q1))
+        pts.append(quadratic_points(q0, c, q1, _DENSE))
+    segs[0] = (p0, segs[0][1], segs[0][2])
+    segs[-1] = (segs[-1][0], segs[-1][1], p1)
+    return arc, segs, pts
 
 
 # --- panels --------------------------------------------------------------------------------------
@@ -280,28 +336,98 @@ def lowest_left_index(points: np.ndarray) -> int:
     return int(np.argmin(np.round(key, tol.LOWEST_LEFT_DECIMALS)))
 
 
-def segment_crossings(pts: np.ndarray, nxt: np.ndarray, panel: np.ndarray) -> np.ndarray:
-    """(k, 2) pairs of segments (i, nxt[i]) of the same panel that properly cross; adjacent ones excluded.
+def segment_crossings(pts: np.ndarray, nxt: np.ndarray, panel: np.ndarray, *, first_only: bool = False) -> np.ndarray:
+    """(k, 2) pairs i < j of segments (i, nxt[i]) of the same panel that properly cross, sorted by i
+    then j; adjacent segments excluded. With ``first_only``, at most the first pair.
 
-    Segment bounding boxes prune the pairs first; the orientation test runs on the few that overlap."""
+    Sweep and prune over the segments' bounding boxes: sorted by their low end along the axis that pairs
+    fewer boxes, each segment is paired with the later ones that begin before it ends there; the pairs
+    go through the other axis's overlap test ``PAIR_CHUNK`` at a time, and the orientation test runs on
+    those that remain. Memory O(n + chunk), time O(n log n + overlapping pairs)."""
     a, b = pts, pts[nxt]
     lo, hi = np.minimum(a, b), np.maximum(a, b)
-    idx = np.arange(len(pts))
-    cand = ((lo[:, None, 0] <= hi[None, :, 0]) & (lo[None, :, 0] <= hi[:, None, 0])
-            & (lo[:, None, 1] <= hi[None, :, 1]) & (lo[None, :, 1] <= hi[:, None, 1])
-            & (panel[:, None] == panel[None, :]) & (idx[:, None] < idx[None, :])
-            & (nxt[:, None] != idx[None, :]) & (idx[:, None] != nxt[None, :]))
-    i, j = np.nonzero(cand)
-    if not len(i):
+    scale = max(float(np.ptp(pts, axis=0).max()), tol.CROSSING_EXTENT_CM) ** 2 * tol.CROSSING_RELATIVE
+    axis, order, count = min((_sweep(k, lo[:, k], hi[:, k]) for k in (0, 1)), key=lambda s: int(s[2].sum()))
+    other = 1 - axis
+    total = np.cumsum(count)
+    found, start = [], 0
+    while start < len(pts):
+        stop = max(int(np.searchsorted(total, (total[start - 1] if start else 0) + PAIR_CHUNK, side="right")),
+                   start + 1)
+        n = count[start:stop]
+        p = np.repeat(np.arange(start, stop), n)  # sorted positions of the pairs, p < q
+        q = p + 1 + np.arange(len(p)) - np.repeat(np.cumsum(n) - n, n)
+        i, j = order[p], order[q]
+        keep = ((lo[i, other] <= hi[j, other]) & (lo[j, other] <= hi[i, other]) & (panel[i] == panel[j])
+                & (nxt[i] != j) & (nxt[j] != i))
+        i, j = np.minimum(i[keep], j[keep]), np.maximum(i[keep], j[keep])
+        hit = _properly_cross(a[i], b[i], a[j], b[j], scale)
+        if hit.any():
+            found.append(np.stack([i[hit], j[hit]], axis=1))
+            if first_only:
+                found = [_sorted_pairs(np.concatenate(found))[:1]]
+        start = stop
+    if not found:
         return np.zeros((0, 2), dtype=np.int64)
+    hits = _sorted_pairs(np.concatenate(found))
+    return hits[:1] if first_only else hits
 
+
+def _sweep(axis: int, lo: np.ndarray, hi: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    """Intervals [lo, hi] (n,) along ``axis`` -> (axis, order by lo (n,), pairs per sorted interval (n,)):
+    interval ``order[p]`` overlaps ``order[p + 1 : p + 1 + count[p]]`` and no later one."""
+    order = np.argsort(lo, kind="stable")
+    end = np.searchsorted(lo[order], hi[order], side="right")
+    return axis, order, np.maximum(end - np.arange(len(lo)) - 1, 0)
+
+
+def _properly_cross(A, B, C, D, scale: float) -> np.ndarray:
+    """Whether segments AB and CD (each (n, 2)) cross: both orientation products below ``-scale``."""
     def orient(p, q, r):
         return (q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0])
 
-    A, B, C, D = a[i], b[i], a[j], b[j]
-    scale = max(float(np.ptp(pts, axis=0).max()), tol.CROSSING_EXTENT_CM) ** 2 * tol.CROSSING_RELATIVE
-    hit = (orient(C, D, A) * orient(C, D, B) < -scale) & (orient(A, B, C) * orient(A, B, D) < -scale)
-    return np.stack([i[hit], j[hit]], axis=1)
+    return (orient(C, D, A) * orient(C, D, B) < -scale) & (orient(A, B, C) * orient(A, B, D) < -scale)
+
+
+def _sorted_pairs(pairs: np.ndarray) -> np.ndarray:
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+
+
+def first_close_pair(points: np.ndarray, group: np.ndarray, distance: float) -> tuple[int, int, float] | None:
+    """The first pair i < j (smallest i, then j) of points (n, 2) of one group (n,) whose distance
+    ``|points[i] - points[j]|`` is below ``distance``, with that distance; None when there is none.
+
+    Up to 256 points, all pairs at once (cheapest). Beyond, per group (each one contiguous run): a k-d
+    tree finds every point's nearest other point, O(n log n) time and O(n) memory, and the first point
+    whose nearest lies within (a hair above) ``distance`` is checked with the norm against all points
+    in reach."""
+    if len(points) <= 256:
+        d = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=-1)  # (n, n)
+        d[group[:, None] != group[None, :]] = np.inf
+        np.fill_diagonal(d, np.inf)
+        close = np.argwhere(d < distance)
+        if not len(close):
+            return None
+        i, j = sorted(close[0])
+        return int(i), int(j), float(d[i, j])
+    from scipy.spatial import cKDTree
+
+    reach = distance * (1.0 + 1e-9)  # the tree's distances may differ from the norm in the last bit
+    bounds = np.r_[0, np.nonzero(np.diff(group))[0] + 1, len(points)]
+    for lo, hi in zip(bounds[:-1], bounds[1:]):
+        block = points[lo:hi]
+        if len(block) < 2:
+            continue
+        tree = cKDTree(block)
+        nearest = tree.query(block, k=2)[0][:, 1]
+        for i in np.nonzero(nearest <= reach)[0]:
+            others = np.asarray(tree.query_ball_point(block[i], reach), dtype=np.int64)
+            others = np.sort(others[others != i])
+            d = np.linalg.norm(block[i][None, :] - block[others], axis=-1)
+            close = np.nonzero(d < distance)[0]
+            if len(close):
+                return int(lo + i), int(lo + others[close[0]]), float(d[close[0]])
+    return None
 
 
 def polygon_self_intersections(polygon: np.ndarray) -> list[tuple[int, int]]:

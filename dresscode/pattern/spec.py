@@ -1,8 +1,11 @@
 """Read and write sewing-pattern spec JSON: the 2021 format and the GarmentCode format.
 
-Reading checks structure (keys, types, finite numbers, curvature types, vertex indices) and raises
-one :class:`PatternError` naming the file, panel and edge. Geometry checks (closed loops,
-self-intersection, stitches ...) live in :mod:`dresscode.pattern.validate`.
+Reading checks structure (keys, types, finite numbers, curvature types, vertex indices, a key that
+occurs twice in one object) and raises one :class:`PatternError` naming the file, panel and edge.
+It refuses a file past the counts of :mod:`dresscode.pattern.tolerances` (panels, vertices, edges,
+stitches, curved edges) before it converts any curve, and circle and cubic edges past their radius
+and control-point limits, so that reading stays bounded in time and memory. Geometry checks (closed
+loops, self-intersection, stitches ...) live in :mod:`dresscode.pattern.validate`.
 
 Writing always emits the canonical 2021-compatible form: cm (``units_in_meter`` = 100), relative
 quadratic curvature as ``[x, y]``, the panel loops as stored. Floats are written with ``repr``
@@ -38,15 +41,45 @@ def load_pattern(path: str | os.PathLike, *, curve_tolerance: float = tol.CURVE_
     """Read a spec JSON file (2021 or GarmentCode) into a :class:`Pattern`."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        data = path.read_bytes()
     except OSError as exc:
         raise PatternError(f"cannot read: {exc.strerror or exc}", kind="unreadable", source=str(path)) from None
+    return pattern_from_spec(parse_spec_json(data, source=str(path)), source=str(path), name=_name_from_path(path),
+                             curve_tolerance=curve_tolerance)
+
+
+def parse_spec_json(data: bytes, *, source: str | None = None):
+    """The JSON value of a spec file's bytes; a :class:`PatternError` naming ``source`` for text that is
+    not UTF-8, not JSON, nested too deeply, or holds a key twice in one object."""
     try:
-        spec = json.loads(text)
+        return json.loads(data.decode("utf-8"), object_pairs_hook=unique_keys(source))
+    except PatternError:  # a duplicate key
+        raise
+    except UnicodeDecodeError as exc:
+        raise PatternError(f"not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start})",
+                           kind="not_utf8", source=source) from None
     except json.JSONDecodeError as exc:
         raise PatternError(f"invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}",
-                           kind="invalid_json", source=str(path)) from None
-    return pattern_from_spec(spec, source=str(path), name=_name_from_path(path), curve_tolerance=curve_tolerance)
+                           kind="invalid_json", source=source) from None
+    except RecursionError:
+        raise PatternError("nested too deeply to read", kind="too_deep", source=source) from None
+    except ValueError as exc:  # an integer of more digits than Python converts
+        raise PatternError(f"number out of range ({exc})", kind="overflow", source=source) from None
+
+
+def unique_keys(source: str | None = None):
+    """An ``object_pairs_hook`` for :func:`json.loads`: the object as a dict, or a :class:`PatternError`
+    naming a key it holds twice (a JSON reader keeps the last value: a second panel of one name
+    silently replaced the first)."""
+    def hook(pairs: list) -> dict:
+        obj = dict(pairs)
+        if len(obj) < len(pairs):
+            seen: set = set()
+            key = next(k for k, _ in pairs if k in seen or seen.add(k))
+            raise PatternError(f"key {key!r} occurs twice in one object", kind="duplicate_key", source=source)
+        return obj
+
+    return hook
 
 
 def _name_from_path(path: Path) -> str:
@@ -77,15 +110,56 @@ def _as_tuple(types):
 def _numbers(value, count: int | None, source, *, what: str, panel=None, edge=None) -> tuple[float, ...]:
     if not isinstance(value, (list, tuple)) or (count is not None and len(value) != count):
         want = f"a list of {count} numbers" if count else "a list of numbers"
-        _fail(f"{what} must be {want}, got {json.dumps(value)[:60]}", "wrong_type", source, panel, edge)
+        _fail(f"{what} must be {want}, got {_shown(value, 60)}", "wrong_type", source, panel, edge)
     out = []
     for x in value:
         if isinstance(x, bool) or not isinstance(x, (int, float)):
-            _fail(f"{what} must hold numbers, got {json.dumps(x)[:40]}", "wrong_type", source, panel, edge)
-        if not math.isfinite(x):
-            _fail(f"{what} holds a non-finite value ({x})", "non_finite", source, panel, edge)
+            _fail(f"{what} must hold numbers, got {_shown(x, 40)}", "wrong_type", source, panel, edge)
+        if not _finite(x):
+            _fail(f"{what} holds a non-finite value ({_shown(x, 40)})", "non_finite", source, panel, edge)
         out.append(float(x))
     return tuple(out)
+
+
+def _finite(x: int | float) -> bool:
+    """Whether a JSON number is a finite float (an integer past 1e308 is not)."""
+    try:
+        return math.isfinite(x)
+    except OverflowError:
+        return False
+
+
+def _shown(value, limit: int) -> str:
+    """The start of a JSON value's text, for messages (its type where it cannot be written)."""
+    try:
+        return json.dumps(value)[:limit]
+    except (RecursionError, ValueError, TypeError):
+        return type(value).__name__
+
+
+def _check_counts(panels_raw: dict, stitches_raw, source) -> None:
+    """Refuse a spec past the count limits before anything of it is parsed or converted."""
+    limits = [(len(panels_raw), tol.MAX_PANELS, "panels", "too_many_panels", None)]
+    vertices = edges = curved = 0
+    for pname, praw in panels_raw.items():
+        if not isinstance(praw, dict):
+            continue  # the panel's own parse names it
+        v, e = praw.get("vertices"), praw.get("edges")
+        v, e = (len(x) if isinstance(x, list) else 0 for x in (v, e))
+        limits += [(v, tol.MAX_PANEL_VERTICES, "vertices", "too_many_vertices", pname),
+                   (e, tol.MAX_PANEL_EDGES, "edges", "too_many_edges", pname)]
+        vertices, edges = vertices + v, edges + e
+        curved += sum(isinstance(x, dict) and isinstance(x.get("curvature"), dict)
+                      and x["curvature"].get("type") in ("cubic", "circle") for x in praw["edges"]) if e else 0
+    limits += [(vertices, tol.MAX_VERTICES, "vertices in all panels", "too_many_vertices", None),
+               (edges, tol.MAX_EDGES, "edges in all panels", "too_many_edges", None),
+               (len(stitches_raw) if isinstance(stitches_raw, list) else 0, tol.MAX_STITCHES, "stitches",
+                "too_many_stitches", None),
+               (curved, tol.MAX_CURVED_EDGES, "cubic and circle edges", "too_many_curves", None)]
+    for count, limit, what, kind, pname in limits:
+        if count > limit:
+            _fail(f"{count} {what}: the limit is {limit}" + (" per panel" if pname is not None else ""),
+                  kind, source, pname)
 
 
 def pattern_from_spec(spec: dict, *, source: str | None = None, name: str | None = None,
@@ -98,19 +172,22 @@ def pattern_from_spec(spec: dict, *, source: str | None = None, name: str | None
     if not isinstance(props, dict):
         _fail("'properties' must be an object", "wrong_type", source)
     units = props.get("units_in_meter", 100)
-    if isinstance(units, bool) or not isinstance(units, (int, float)) or not math.isfinite(units) or units <= 0:
+    if isinstance(units, bool) or not isinstance(units, (int, float)) or not _finite(units) or units <= 0:
         _fail(f"'units_in_meter' must be a positive number, got {units!r}", "wrong_type", source)
     scale = 100.0 / float(units)
     absolute_curvature = props.get("curvature_coords", "relative") == "absolute"
     panels_raw = _get(body, "panels", dict, source, what="'pattern'")
     if not panels_raw:
         _fail("pattern has no panels", "empty_pattern", source)
+    _check_counts(panels_raw, body.get("stitches", []), source)
 
     raw_curves: dict[str, list] = {}
     panel_base: dict[str, dict] = {}
     for pname, praw in panels_raw.items():
         if not isinstance(praw, dict):
             _fail("panel must be an object", "wrong_type", source, pname)
+        _writable(pname, "the panel name", source, pname)
+        _writable(praw.get("label"), "the panel label", source, pname)
         for key in _PANEL_KEYS:
             _get(praw, key, list, source, panel=pname, what="panel")
         verts_raw = praw["vertices"]
@@ -122,7 +199,7 @@ def pattern_from_spec(spec: dict, *, source: str | None = None, name: str | None
         for ei, eraw in enumerate(praw["edges"]):
             ends = _get(eraw, "endpoints", list, source, panel=pname, edge=ei, what="edge")
             if len(ends) != 2 or not all(isinstance(i, int) and not isinstance(i, bool) for i in ends):
-                _fail(f"'endpoints' must be two vertex indices, got {json.dumps(ends)[:40]}", "wrong_type", source, pname, ei)
+                _fail(f"'endpoints' must be two vertex indices, got {_shown(ends, 40)}", "wrong_type", source, pname, ei)
             for i in ends:
                 if not 0 <= i < len(vertices):
                     _fail(f"endpoint {i} is not a vertex (panel has {len(vertices)})", "bad_vertex_index", source, pname, ei)
@@ -135,22 +212,47 @@ def pattern_from_spec(spec: dict, *, source: str | None = None, name: str | None
     stitches = _parse_stitches(body.get("stitches", []), panels_raw, raw_curves, source)
     panel_order = body.get("panel_order")
     if panel_order is not None:
-        if not isinstance(panel_order, list) or not all(isinstance(p, str) for p in panel_order):
-            _fail("'panel_order' must be a list of panel names", "wrong_type", source)
-        for p in panel_order:
-            if p not in panels_raw:
-                _fail(f"'panel_order' names a missing panel '{p}'", "missing_panel", source, p)
-        panel_order = tuple(panel_order)
+        panel_order = _parse_panel_order(panel_order, panels_raw, source)
 
     panels, stitches, conversion = _build_panels(raw_curves, panel_base, stitches, curve_tolerance, source)
     extra_props = {k: v for k, v in props.items()
                    if k not in ("units_in_meter", "curvature_coords", "normalize_panel_translation", "normalized_edge_loops")}
+    _writable(extra_props, "'properties'", source)
     params = None
     if "parameters" in spec:
         params = {k: spec[k] for k in ("parameters", "parameter_order", "constraints", "constraint_order") if k in spec}
+        _writable(params, "the template's parameters", source)
     return Pattern(name=name or "pattern", panels=panels, stitches=tuple(stitches), panel_order=panel_order,
                    source=source, properties=extra_props, parameters=params,
                    notes={"curve_conversion": conversion} if conversion["converted_edges"] else {})
+
+
+def _parse_panel_order(order, panels_raw: dict, source) -> tuple[str, ...] | None:
+    """The spec's ``panel_order``: every panel exactly once; an empty list is no order (None)."""
+    if not isinstance(order, list) or not all(isinstance(p, str) for p in order):
+        _fail("'panel_order' must be a list of panel names", "wrong_type", source)
+    if not order:
+        return None
+    seen: set[str] = set()
+    for p in order:
+        if p not in panels_raw:
+            _fail(f"'panel_order' names a missing panel '{p}'", "missing_panel", source, p)
+        if p in seen:
+            _fail(f"'panel_order' names panel '{p}' twice", "bad_panel_order", source, p)
+        seen.add(p)
+    missing = next((p for p in panels_raw if p not in seen), None)
+    if missing is not None:
+        _fail(f"'panel_order' leaves out panel '{missing}'", "bad_panel_order", source, missing)
+    return tuple(order)
+
+
+def _writable(value, what: str, source, panel=None) -> None:
+    """Refuse what the canonical spec would keep but JSON cannot write (text with a lone surrogate, an
+    integer past 64 bits): found when read, not when the garment is written."""
+    try:
+        orjson.dumps(value)
+    except TypeError as exc:  # orjson.JSONEncodeError included
+        _fail(f"{what} cannot be written as JSON: {exc}", "unwritable", source, panel)
 
 
 def _parse_curvature(raw, vertices, ends, absolute: bool, scale: float, source, pname, ei):
@@ -167,23 +269,57 @@ def _parse_curvature(raw, vertices, ends, absolute: bool, scale: float, source, 
         _fail(f"curvature must be [x, y] or an object, got {type(raw).__name__}", "wrong_type", source, pname, ei)
     kind = raw.get("type")
     params = raw.get("params")
+    chord = float(np.linalg.norm(end - start))
+    if kind in ("cubic", "circle") and chord > 2 ** 0.5 * tol.MAX_PANEL_EXTENT_CM:  # refused before converting it
+        _fail(f"a {kind} edge {chord:.4g} cm long: a panel is at most {tol.MAX_PANEL_EXTENT_CM:g} cm across",
+              "panel_too_large", source, pname, ei)
     if kind == "quadratic":
         if not isinstance(params, list) or len(params) != 1:
             _fail("quadratic curvature needs params [[x, y]]", "wrong_type", source, pname, ei)
         return ("quadratic", _numbers(params[0], 2, source, what="curvature", panel=pname, edge=ei))
     if kind == "cubic":
-        if not isinstance(params, list) or len(params) != 2:
-            _fail("cubic curvature needs params [[x1, y1], [x2, y2]]", "wrong_type", source, pname, ei)
-        return ("cubic", _numbers(params[0], 2, source, what="curvature", panel=pname, edge=ei),
-                _numbers(params[1], 2, source, what="curvature", panel=pname, edge=ei))
+        return ("cubic", *_cubic_controls(params, source, pname, ei))
     if kind == "circle":
         radius, large, right = _numbers(params, 3, source, what="circle params", panel=pname, edge=ei)
-        chord = float(np.linalg.norm(end - start))
-        if radius * scale < chord / 2 - tol.CIRCLE_RADIUS_SLACK_CM:
-            _fail(f"circle radius {radius * scale:.3g} cm is shorter than half the chord ({chord / 2:.3g} cm)",
-                  "bad_curvature", source, pname, ei)
-        return ("circle", geo.circle_relative_height(chord, radius * scale, bool(large), bool(right)))
+        return ("circle", _circle_height(radius * scale, bool(large), bool(right), start, end, source, pname, ei))
     _fail(f"unknown curvature type {kind!r} (expected quadratic, cubic or circle)", "unknown_curvature", source, pname, ei)
+
+
+def _cubic_controls(params, source, pname, ei) -> list[tuple[float, float]]:
+    """The two relative control points of a GarmentCode cubic edge, within the curvature limit."""
+    if not isinstance(params, list) or len(params) != 2:
+        _fail("cubic curvature needs params [[x1, y1], [x2, y2]]", "wrong_type", source, pname, ei)
+    controls = [_numbers(c, 2, source, what="curvature", panel=pname, edge=ei) for c in params]
+    reach = tol.MAX_CURVATURE
+    for x, y in controls:
+        if abs(y) > reach or not -reach <= x <= 1 + reach:
+            _fail(f"cubic control ({x:.4g}, {y:.4g}) is out of range: the limit is {reach:g} chord lengths",
+                  "bad_curvature", source, pname, ei)
+    return controls
+
+
+def _circle_height(radius: float, large: bool, right: bool, start, end, source, pname, ei) -> float:
+    """The relative height of a GarmentCode circle edge (radius in cm) that is a convertible arc: its
+    radius within the limit, on a chord it spans, no higher than a panel may be wide, not flat."""
+    chord = float(np.linalg.norm(end - start))
+    if not abs(radius) <= tol.MAX_CIRCLE_RADIUS_CM:
+        _fail(f"circle radius {radius:.4g} cm: the limit is {tol.MAX_CIRCLE_RADIUS_CM:g} cm",
+              "bad_curvature", source, pname, ei)
+    if chord == 0.0:
+        _fail("circle on a zero-length chord", "bad_curvature", source, pname, ei)
+    if radius < chord / 2 - tol.CIRCLE_RADIUS_SLACK_CM:
+        _fail(f"circle radius {radius:.3g} cm is shorter than half the chord ({chord / 2:.3g} cm)",
+              "bad_curvature", source, pname, ei)
+    height = geo.circle_relative_height(chord, radius, large, right)
+    if abs(height) * chord > tol.MAX_PANEL_EXTENT_CM:
+        _fail(f"circle arc {abs(height) * chord:.4g} cm high: the limit is {tol.MAX_PANEL_EXTENT_CM:g} cm "
+              "(a panel's extent)", "bad_curvature", source, pname, ei)
+    try:
+        geo.circle_through(start, geo.control_to_absolute(start, end, np.array([0.5, height])), end)
+    except ValueError:
+        _fail(f"circle of radius {radius:.4g} cm on a {chord:.3g} cm chord is too flat to be an arc",
+              "bad_curvature", source, pname, ei)
+    return height
 
 
 def _parse_stitches(raw, panels_raw, raw_curves, source) -> list[Stitch]:
@@ -231,19 +367,11 @@ def _segments_for(curve, start, end, count: int):
         return [(p0, tuple(geo.control_to_relative(p0, p1, cc)), p1) for p0, cc, p1 in pieces], 0.0
     if kind == "circle":
         mid = geo.control_to_absolute(start, end, np.array([0.5, curve[1]]))
-        segs, dev = geo.arc_to_quadratics(start, mid, end, tolerance=0.0, max_segments=count) if count > 1 else \
-            geo.arc_to_quadratics(start, mid, end, tolerance=np.inf)
+        segs, dev = geo.arc_segments(start, mid, end, count)
         return [(p0, tuple(geo.control_to_relative(p0, p1, cc)), p1) for p0, cc, p1 in segs], dev
     # cubic: split at equal arc length, fit each piece by one quadratic
-    c1 = geo.control_to_absolute(start, end, np.asarray(curve[1]))
-    c2 = geo.control_to_absolute(start, end, np.asarray(curve[2]))
-    t_dense = np.linspace(0, 1, 513)
-    dense = geo.cubic_points(start, c1, c2, end, t_dense)
-    cum = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
-    cuts = np.interp(np.linspace(0, cum[-1], count + 1), cum, t_dense)
     segs, worst = [], 0.0
-    for t0, t1 in zip(cuts[:-1], cuts[1:]):
-        q = _cubic_subsegment(start, c1, c2, end, t0, t1)
+    for q in _cubic_pieces(curve, start, end, count):
         quads, dev = geo.cubic_to_quadratics(*q, tolerance=np.inf, max_depth=0)
         worst = max(worst, dev)
         p0, cc, p1 = quads[0]
@@ -251,6 +379,17 @@ def _segments_for(curve, start, end, count: int):
     segs[0] = (start,) + segs[0][1:]
     segs[-1] = segs[-1][:2] + (end,)
     return segs, worst
+
+
+def _cubic_pieces(curve, start, end, count: int) -> list[tuple]:
+    """A cubic edge cut at ``count`` equal arc-length fractions: the pieces as cubics (p0, c1, c2, p1)."""
+    c1 = geo.control_to_absolute(start, end, np.asarray(curve[1]))
+    c2 = geo.control_to_absolute(start, end, np.asarray(curve[2]))
+    t_dense = np.linspace(0, 1, 513)
+    dense = geo.cubic_points(start, c1, c2, end, t_dense)
+    cum = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
+    cuts = np.interp(np.linspace(0, cum[-1], count + 1), cum, t_dense)
+    return [_cubic_subsegment(start, c1, c2, end, t0, t1) for t0, t1 in zip(cuts[:-1], cuts[1:])]
 
 
 def _cubic_subsegment(p0, c1, c2, p1, t0: float, t1: float):
@@ -264,11 +403,20 @@ def _cubic_subsegment(p0, c1, c2, p1, t0: float, t1: float):
 
 
 def _needed_segments(curve, start, end, tolerance: float) -> int:
+    """The fewest segments (1 to 64) of :func:`_segments_for` within ``tolerance``; 64 where none is.
+
+    A cubic's count fails at its first piece beyond the tolerance; the pieces are tried worst first,
+    by the bound of a one-quadratic fit (it grows with |p1 - 3 c2 + 3 c1 - p0|), so that a curve
+    that needs many segments costs one fit per count tried, not one per piece."""
     if curve[0] in ("line", "quadratic"):
         return 1
+    if curve[0] == "circle":
+        mid = geo.control_to_absolute(start, end, np.array([0.5, curve[1]]))
+        return len(geo.arc_to_quadratics(start, mid, end, tolerance=tolerance)[0])
     for count in range(1, 65):
-        _, dev = _segments_for(curve, start, end, count)
-        if dev <= tolerance:
+        pieces = sorted(_cubic_pieces(curve, start, end, count),
+                        key=lambda q: -float(np.linalg.norm(q[3] - 3 * q[2] + 3 * q[1] - q[0])))
+        if all(geo.cubic_to_quadratics(*q, tolerance=np.inf, max_depth=0)[1] <= tolerance for q in pieces):
             return count
     return 64
 
@@ -277,16 +425,7 @@ def _build_panels(raw_curves, panel_base, stitches, tolerance, source):
     counts = {(p, i): _needed_segments(c[2], np.asarray(panel_base[p]["vertices"][c[0]]),
                                        np.asarray(panel_base[p]["vertices"][c[1]]), tolerance)
               for p, curves in raw_curves.items() for i, c in enumerate(curves)}
-    changed = True
-    while changed:  # a split edge splits its stitch partner the same way
-        changed = False
-        for s in stitches:
-            a, b = (s.a.panel, s.a.edge), (s.b.panel, s.b.edge)
-            k = max(counts[a], counts[b])
-            if counts[a] != k or counts[b] != k:
-                counts[a] = counts[b] = k
-                changed = True
-
+    _share_counts(counts, stitches)
     panels, new_index, worst, converted = {}, {}, 0.0, 0
     for pname, curves in raw_curves.items():
         base = panel_base[pname]
@@ -329,6 +468,34 @@ def _build_panels(raw_curves, panel_base, stitches, tolerance, source):
                                   "tolerance_cm": float(tolerance)}
 
 
+def _share_counts(counts: dict, stitches) -> None:
+    """A split edge splits its stitch partners the same way: every edge of a group joined by stitches
+    takes the group's largest count (in place). Union-find, linear in the stitches."""
+    parent: dict = {}
+
+    def root(key):
+        path = []
+        while key in parent:
+            path.append(key)
+            key = parent[key]
+        for k in path:
+            parent[k] = key
+        return key
+
+    members = set()
+    for s in stitches:
+        a, b = (s.a.panel, s.a.edge), (s.b.panel, s.b.edge)
+        members |= {a, b}
+        ra, rb = root(a), root(b)
+        if ra != rb:
+            parent[ra] = rb
+    largest: dict = {}
+    for key in members:
+        largest[root(key)] = max(largest.get(root(key), 0), counts[key])
+    for key in members:
+        counts[key] = largest[root(key)]
+
+
 def _opposite_direction(panel_a, _edge, ia, panel_b, ib) -> bool:
     """Whether two stitched (split) edges run in opposite directions in the 3D placement."""
     va = geo.panel_vertices_3d(panel_a)
@@ -364,7 +531,7 @@ def pattern_to_spec(pattern: Pattern) -> dict:
             item.append("right_wrong")
         stitches.append(item)
     body = {"panels": panels, "stitches": stitches}
-    if pattern.panel_order is not None:
+    if pattern.panel_order:  # an empty order is no order
         body["panel_order"] = list(pattern.panel_order)
     props = {"curvature_coords": "relative", "normalize_panel_translation": False, "units_in_meter": 100,
              "normalized_edge_loops": True, **pattern.properties}

@@ -44,7 +44,7 @@ import torch
 from dresscode.data.atomic import atomic_write_text
 from dresscode.errors import DressCodeError
 from dresscode.sewinggpt.model import SewingGPT, SewingGPTConfig
-from dresscode.text.encoders import weights_fingerprint
+from dresscode.text.encoders import TextEncoderError, weights_fingerprint
 from dresscode.tokens.format import TOKEN_FORMAT_VERSION
 from dresscode.tokens.stats import NormStats
 
@@ -416,11 +416,12 @@ def text_encoder_record(encoder) -> dict[str, Any]:
 
 
 def _packaged_if_same(config: dict) -> dict:
-    """A MiniLM config naming a folder that is not here (a copy on the GPU machine that trained the model)
-    rebuilds from the packaged weights when they are the recorded ones: the same sha256, or the same
-    fp16 fingerprint (the copy was an fp16 conversion, as one that fits a 64 MB transfer is)."""
+    """A MiniLM config naming a folder that is not here (a copy on the machine that trained the model),
+    or none, rebuilds from the packaged weights when they are the recorded ones: the same sha256, or
+    the same fp16 fingerprint (the copy was an fp16 conversion of the packaged weights). A config that
+    records only the fp16 fingerprint and does not match the packaged weights is refused here."""
     path = config.get("path")
-    if config.get("name") != "minilm" or not path or Path(path).is_dir():
+    if config.get("name") != "minilm" or (path and Path(path).is_dir()):
         return config
     from dresscode.text import minilm_weights_path
     from dresscode.text.encoders import weights_sha256
@@ -431,8 +432,12 @@ def _packaged_if_same(config: dict) -> dict:
         return config
     if config.get("weights_sha256") == weights_sha256(packaged):
         return {**config, "path": None}
-    if config.get("weights_fp16_sha256") and config["weights_fp16_sha256"] == weights_fingerprint(packaged):
+    fp16 = config.get("weights_fp16_sha256")
+    if fp16 and fp16 == weights_fingerprint(packaged):
         return {**{k: v for k, v in config.items() if k != "weights_sha256"}, "path": None}
+    if fp16 and "weights_sha256" not in config:
+        raise TextEncoderError(f"text encoder minilm ({config.get('weights')}): the packaged weights' fp16 "
+                               f"fingerprint is {weights_fingerprint(packaged)}, the checkpoint's is {fp16}")
     return config
 
 

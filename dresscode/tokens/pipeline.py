@@ -152,6 +152,8 @@ def tokenize_dataset(dataset: str | os.PathLike, out: str | os.PathLike, config:
     tdir.mkdir(parents=True, exist_ok=True)
     sweep_temp_files(tdir)
     manifest = pq.read_table(vdir / "manifest.parquet").to_pandas().sort_values("garment_id").reset_index(drop=True)
+    # loose specs have no category: null in the manifest, NaN in pandas, and null again in the shards
+    manifest["category"] = manifest["category"].astype(object).where(manifest["category"].notna(), None)
     features, quarantine, merged = _features(vdir, manifest, config, progress)
     train_ids = [g for g in manifest.loc[manifest["split"] == "train", "garment_id"] if g in features]
     if not train_ids:

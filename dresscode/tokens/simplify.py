@@ -6,6 +6,11 @@ merged quadratic stays within ``tolerance_cm`` of both originals (symmetric Haus
 A pair may merge when both edges are free, or when both are stitched to two adjacent edges of one
 partner panel, which then merge in the same step (the seam stays 1-to-1). A panel that cannot fit
 raises :class:`TokenError` (the garment is quarantined with that reason).
+
+The work is bounded: a pattern with more than ``MAX_SIMPLIFY_MERGES`` edges past K (summed over its
+panels) is refused at once ("too many edges to simplify"), so there are at most that many merge
+steps, and the cost of merging two edges is computed once per pair of edge shapes (each step changes
+only the pairs around its merge).
 """
 
 from __future__ import annotations
@@ -18,6 +23,8 @@ from dresscode.pattern.core import Edge, EdgeRef, Panel, Pattern, Stitch
 from dresscode.tokens.format import K
 
 _T = np.linspace(0.0, 1.0, 17)
+MAX_SIMPLIFY_MERGES = 64  # edges past K, summed over the panels, that may be merged away: real patterns need
+                          # at most 16 (GarmentCode's js_mean_all); a 3,000-edge panel merged for minutes
 
 
 def _edge_polyline(panel: Panel, i: int) -> np.ndarray:
@@ -38,11 +45,18 @@ def fit_quadratic(points: np.ndarray) -> tuple[np.ndarray, float]:
     return c, dev
 
 
-def _merge_cost(panel: Panel, i: int) -> tuple[float, np.ndarray]:
+def _merge_cost(panel: Panel, i: int, cache: dict) -> tuple[float, np.ndarray]:
+    """(deviation cm, control (2,)) of edges i and i+1 merged into one quadratic; ``cache`` holds the costs
+    by the shapes of the two edges (a merge leaves the other pairs of a panel as they were)."""
     n = panel.edge_count
-    pts = np.concatenate([_edge_polyline(panel, i), _edge_polyline(panel, (i + 1) % n)[1:]])
-    c, dev = fit_quadratic(pts)
-    return dev, c
+    a, b = panel.edges[i], panel.edges[(i + 1) % n]
+    v = panel.vertices
+    key = (v[a.start], v[a.end], a.curvature, v[b.start], v[b.end], b.curvature)
+    if key not in cache:
+        pts = np.concatenate([_edge_polyline(panel, i), _edge_polyline(panel, (i + 1) % n)[1:]])
+        c, dev = fit_quadratic(pts)
+        cache[key] = (dev, c)
+    return cache[key]
 
 
 def _merged_panel(panel: Panel, i: int, control: np.ndarray) -> tuple[Panel, dict[int, int]]:
@@ -55,14 +69,14 @@ def _merged_panel(panel: Panel, i: int, control: np.ndarray) -> tuple[Panel, dic
     straight = abs(rel[1]) < tol.MERGED_STRAIGHT_CY
     new_edges, mapping = [], {}
     for k in range(n):
-        if k == j:
-            mapping[k] = mapping[i]
+        if k == j:  # edge j goes into edge i (j = 0 comes before i when the pair wraps around the loop)
             continue
         e = panel.edges[k]
         if k == i:
             e = Edge(e.start, panel.edges[j].end, None if straight else (float(rel[0]), float(rel[1])))
         mapping[k] = len(new_edges)
         new_edges.append(e)
+    mapping[j] = mapping[i]
     return panel.with_(edges=tuple(new_edges)), mapping
 
 
@@ -86,7 +100,13 @@ def fit_to_k(pattern: Pattern, *, tolerance_cm: float = tol.SIMPLIFY_TOLERANCE_C
     """Merge edges until every panel has at most ``k`` (see module doc); returns (pattern, merges)."""
     from dresscode.tokens.codec import TokenError
 
-    merges = 0
+    excess = sum(max(p.edge_count - k, 0) for p in pattern.panels.values())
+    if excess > MAX_SIMPLIFY_MERGES:
+        worst = max(pattern.panels, key=lambda n: pattern.panels[n].edge_count)
+        raise TokenError(f"{pattern.name}: too many edges to simplify: panel '{worst}' has "
+                         f"{pattern.panels[worst].edge_count} edges, and all panels {excess} past the {k} of the "
+                         f"format (the limit is {MAX_SIMPLIFY_MERGES})")
+    merges, costs = 0, {}
     while True:
         over = [n for n, p in pattern.panels.items() if p.edge_count > k]
         if not over:
@@ -104,9 +124,9 @@ def fit_to_k(pattern: Pattern, *, tolerance_cm: float = tol.SIMPLIFY_TOLERANCE_C
                     partner = _partner_pair(pattern, name, i, stitch_of)
                     if partner is None:
                         continue
-                cost, control = _merge_cost(panel, i)
+                cost, control = _merge_cost(panel, i, costs)
                 if partner is not None:
-                    pcost, pcontrol = _merge_cost(pattern.panels[partner[0]], partner[1])
+                    pcost, pcontrol = _merge_cost(pattern.panels[partner[0]], partner[1], costs)
                     cost = max(cost, pcost)
                 else:
                     pcontrol = None

@@ -158,7 +158,7 @@ def _mutants(base: dict, gcd: dict, rng: np.random.Generator) -> dict[str, tuple
 
     # a vertex at 1e200 overflows in geometry, or validation refuses the seams it makes first
     return {"deep": ("too_deep", deep), "bigvertex": (None, big_vertex), "hugeint": ("overflow", huge_int),
-            "circle": ("overflow", huge_circle), "latin1": ("not_utf8", latin1),
+            "circle": ("bad_curvature", huge_circle), "latin1": ("not_utf8", latin1),
             "randombytes": ("not_utf8", random_bytes), "truncated": ("invalid_json", truncated),
             "blank": ("invalid_json", blank), "wrongtop": ("wrong_type", wrong_top)}
 
