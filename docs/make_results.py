@@ -395,6 +395,41 @@ def drape(page: Page) -> None:
     page.add(*table(["category", "passed", "mean s", "max s", "particles"], per_cat))
 
 
+# ---------------------------------------------------------------- garments
+
+
+def garment_row(page: Page, path: Path, r: dict) -> list[str]:
+    """One row of a garment benchmark: the device, the baseline, the cold garment, the bulk run, the ratios."""
+    base, cold, bulk = r.get("baseline"), r["garment"], r["bulk"]
+    share = ", ".join(f"{stage} {pct(v)}" for stage, v in bulk["stage_share"].items())
+    ratios = r.get("ratios", {})
+    return [r["device_name"], num(base["seconds"]) if base else "–", f"{num(cold['seconds'])} ({cold['status']})",
+            f"{bulk['garments']} x {bulk['workers']} workers", num(bulk["seconds_per_garment"]),
+            num(bulk["garments_per_hour"]), f"{bulk['ok']} / {bulk['garments']}", num(bulk["attempts_mean"]), share,
+            " / ".join(num(ratios[k]) for k in ("garment_vs_baseline", "bulk_vs_baseline")) if ratios else "–",
+            page.cite(path)]
+
+
+def garments(page: Page) -> None:
+    reports = [(path, load(path)) for path in bench_files("garment-*.json")]
+    if not reports:
+        return
+    page.add(
+        "## Garments",
+        "",
+        "`benchmarks/bench_garment.py`: one prompt to a finished garment (pattern, drape, PBR maps, GLB, "
+        "previews). The baseline is the three separate commands of before (`pattern`, `texture`, `drape`, each "
+        "a fresh process) for one garment; then one cold `dresscode garment`, and a bulk `dresscode generate` "
+        "whose start-up is paid once per worker. Seconds are wall seconds; a garment whose drape fails takes "
+        "the next pattern (up to 4). Ratios: baseline seconds over cold garment seconds / over bulk seconds per "
+        "garment.",
+        "",
+    )
+    header = ["device", "baseline s", "cold garment s", "bulk", "bulk s/garment", "garments/hour", "ok",
+              "attempts", "share of stage seconds", "speed-up", "source"]
+    page.add(*table(header, [garment_row(page, path, r) for path, r in reports]))
+
+
 # ---------------------------------------------------------------- other measurements
 
 
@@ -446,7 +481,7 @@ def build() -> str:
         "",
     )
     for section in (sewinggpt_model, sewinggpt_heldout, sewinggpt_speed, sewinggpt_mfu, texture_model,
-                    texture_quality, texture_speed, texture_checkpoints, drape, other, not_tabulated):
+                    texture_quality, texture_speed, texture_checkpoints, drape, garments, other, not_tabulated):
         section(page)
     return page.text()
 

@@ -27,11 +27,19 @@ class PatternError(DressCodeError, ValueError):
         super().__init__(self._format())
 
     def _format(self) -> str:
+        """One line: names from the file (anything) show their control characters escaped (a newline
+        as \\n), as a Python literal would."""
         location = " ".join(part for part in (
             f"panel '{self.panel}'" if self.panel is not None else "",
             f"edge {self.edge}" if self.edge is not None else "") if part)
         parts = [part for part in (str(self.source) if self.source else "", location) if part]
-        return ": ".join(parts + [self.detail])
+        return _one_line(": ".join(parts + [self.detail]))
+
+
+def _one_line(text: str) -> str:
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
 
 
 class BodyError(DressCodeError, ValueError):

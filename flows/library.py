@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 from prefect import flow, unmapped
+from prefect.futures import as_completed
 from prefect.task_runners import ThreadPoolTaskRunner
 from tqdm.auto import tqdm
 
@@ -25,7 +26,7 @@ def library_flow(prompts: str, out: str, config: GarmentConfig | None = None, co
                                  unmapped(texture_model), unmapped(body))
     rows = []
     with tqdm(total=len(items), unit="garment", desc="library", disable=not show_progress) as bar:
-        for future in futures:
+        for future in as_completed(futures):  # as garments finish: the manifest sorts the rows by id
             row = future.result()  # a Prefect cache hit ("Cached") is a reused garment too
             rows.append({**row, "reused": row["reused"] or future.state.name == "Cached"})
             bar.update(1)

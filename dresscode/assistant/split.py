@@ -7,8 +7,10 @@ SewingGPT reads only the shape (its captions never name colour or material); the
 only the fabric. Texture words are the colour, material and print words the captioner keeps out of
 captions (``dresscode.data.captioning.base.FORBIDDEN_WORDS``) plus the texture library's family words.
 Each run of them ("red gingham cotton", "navy and white striped") goes to the texture prompt, with
-the preposition that introduced it ("in", "made of", "of", "from") dropped from the shape. A request
-that names no fabric gets a plain default for its garment (jeans are denim).
+the preposition that introduced it ("in", "made of", "of", "from") and an article after it dropped
+from the shape; one unknown word between such a preposition and the run is the fabric's too ("in
+heather grey jersey": "heather grey jersey"). A request that names no fabric gets a plain default
+for its garment (jeans are denim).
 """
 
 from __future__ import annotations
@@ -25,9 +27,10 @@ DEFAULT_TEXTURE = "white cotton"
 IMPLIED_TEXTURE = {"jeans": ("blue", "denim")}
 MATERIALS = {"cotton", "denim", "silk", "satin", "wool", "woolen", "woollen", "linen", "leather", "suede", "velvet",
              "corduroy", "polyester", "nylon", "lace", "knit", "knitted", "jersey", "chiffon", "tweed", "fleece",
-             "cashmere", "spandex", "lycra", "twill", "canvas", "poplin", "flannel", "chino"}
+             "cashmere", "spandex", "lycra", "twill", "canvas", "poplin", "flannel", "chino", "chambray", "organza",
+             "tulle", "georgette", "crepe", "muslin", "gauze", "seersucker", "terry", "sateen", "mohair", "alpaca"}
 # family words of the texture library that the captioner's list lacks, and words that join texture words
-TEXTURE_WORDS = FORBIDDEN_WORDS | {"check", "checks", "tartan", "herringbone", "houndstooth", "dogstooth", "twill",
+TEXTURE_WORDS = FORBIDDEN_WORDS | MATERIALS | {"check", "checks", "tartan", "herringbone", "houndstooth", "dogstooth", "twill",
                                    "chino", "canvas", "poplin", "rib", "ribbed", "flannel", "dots", "dot",
                                    "spotted", "breton", "flower", "flowers", "light", "dark", "pale", "bright",
                                    "forest", "mustard", "charcoal", "stripe", "striped", "wash", "washed"}
@@ -35,6 +38,8 @@ JOINERS = {"and", "&", "with", "on"}
 # tone words are texture words only next to a colour or material ("light blue", not "a light jacket")
 TONES = {"light", "dark", "pale", "bright", "forest", "mustard"}
 LEADS = ("made of", "in", "of", "from", "with")
+FABRIC_LEADS = ("made of", "in", "of", "from")  # leads after which one unknown word still names the fabric
+ARTICLES = {"a", "an", "the"}
 _TOKEN = re.compile(r"[A-Za-z0-9]+(?:['-][A-Za-z0-9]+)*|[^\sA-Za-z0-9]")
 
 
@@ -75,14 +80,29 @@ def _runs(tokens: list[str]) -> list[tuple[int, int]]:
     return runs
 
 
-def _lead(tokens: list[str], start: int) -> int:
+def _lead(tokens: list[str], start: int, leads: tuple[str, ...] = LEADS) -> int:
     """Where the preposition introducing a texture run starts (``start`` when there is none)."""
     before = [t.lower() for t in tokens[:start]]
-    for lead in LEADS:
+    for lead in leads:
         words = lead.split()
         if before[-len(words):] == words:
             return start - len(words)
     return start
+
+
+def _span(tokens: list[str], start: int) -> tuple[int, int]:
+    """(where the shape loses words, where the texture words begin) of the texture run at ``start``: the
+    run's preposition and an article after it go; one unknown word after a fabric preposition joins the
+    texture ("in heather grey": "heather grey")."""
+    for gap, leads in ((0, LEADS), (1, FABRIC_LEADS)):
+        first = start - gap
+        if first < 0 or any(not t[0].isalnum() or t.lower() in ARTICLES for t in tokens[first:start]):
+            break
+        k = first - 1 if first > 0 and tokens[first - 1].lower() in ARTICLES else first
+        lead = _lead(tokens, k, leads)
+        if lead < k:
+            return lead, first
+    return start, start
 
 
 def _join(tokens: list[str]) -> str:
@@ -96,11 +116,11 @@ def _join(tokens: list[str]) -> str:
 def split_prompt(prompt: str) -> Split:
     """The shape and texture prompts of one garment request (see the module doc)."""
     tokens = _TOKEN.findall(prompt)
-    runs = _runs(tokens)
-    texture = " ".join(" ".join(tokens[a:b]) for a, b in runs)
+    spans = [(*_span(tokens, a), b) for a, b in _runs(tokens)]
+    texture = " ".join(" ".join(tokens[first:b]) for _, first, b in spans)
     keep = [True] * len(tokens)
-    for a, b in runs:
-        for k in range(_lead(tokens, a), b):
+    for cut, _, b in spans:
+        for k in range(cut, b):
             keep[k] = False
     shape = _join([t for t, k in zip(tokens, keep) if k])
     shape = re.sub(r"\b(a|an|the)\s*$", "", shape).strip(" ,") or shape

@@ -3,9 +3,11 @@
 A source is ``"library"`` (the project's own templates, sampled N per category) or a path whose
 layout is detected:
 
-- ``generated``: the output of ``dresscode generate`` (``manifest.parquet`` and
-  ``patterns/<id>/pattern.json``): ids and categories from the manifest, the patterns it marks
-  invalid quarantined with the generator's reason;
+- ``generated``: the output of ``dresscode generate``: a pattern library (``manifest.parquet`` and
+  ``patterns/<id>/pattern.json``) or a garment library (``manifest.parquet`` and
+  ``garments/<id>/pattern.json``): ids and categories from the manifest (never from file names:
+  every file is ``pattern.json``), the patterns it marks invalid quarantined with the generator's
+  reason;
 - ``templates-2021``: a folder of 2021 parametric templates (JSON with a ``parameters`` section),
   sampled N per template;
 - ``dataset-2021``: the 2021 dataset layout ``<type>_<N>/<type>_<ID>/specification.json``, with the
@@ -226,7 +228,7 @@ def detect_layout(source: str) -> Layout:
         return Layout.TEMPLATES_2021 if _is_template(path) else Layout.LOOSE_SPECS
     if not path.is_dir():
         raise SourceError(f"{source}: not a regular file or a folder")
-    if (path / "manifest.parquet").is_file() and (path / "patterns").is_dir():
+    if (path / "manifest.parquet").is_file() and ((path / "patterns").is_dir() or (path / "garments").is_dir()):
         return Layout.GENERATED
     if any(path.glob("*/*/specification.json")) or any(path.glob("*/specification.json")):
         return Layout.DATASET_2021
@@ -254,7 +256,7 @@ def plan_source(source: str, *, per_category: int, per_template: int, seed: int,
         return layout, _plan_library(library_templates or {}, per_category, seed)
     path = Path(source)
     if layout is Layout.GENERATED:
-        return layout, _plan_generated(path, source)
+        return layout, plan_generated(path, source)
     if layout is Layout.TEMPLATES_2021:
         return layout, _plan_templates_2021(path, source, per_template, seed)
     if layout is Layout.DATASET_2021:
@@ -315,17 +317,23 @@ def _file_item(f: Path, source: str, gid: str, template: str | None, category: s
     return IngestItem(gid, source, ItemKind.FILE, template, category, path=str(f), problem_kind=kind, problem=reason)
 
 
-def _plan_generated(path: Path, source: str) -> list[IngestItem]:
-    """One item per manifest row of a ``dresscode generate`` output, by the manifest's own ids."""
+def plan_generated(path: str | os.PathLike, source: str | None = None) -> list[IngestItem]:
+    """One item per manifest row of a ``dresscode generate`` output (a pattern library, or a garment
+    library with ``garments/<id>/``), by the manifest's own ids; two rows of one id are an error."""
     import pyarrow.parquet as pq
 
+    path = Path(path)
+    source = str(path) if source is None else source
     manifest = path / "manifest.parquet"
+    garments = not (path / "patterns").is_dir()
+    columns = (["garment_id", "pattern_status", "pattern_reason", "category"] if garments
+               else ["garment_id", "valid", "problem", "problem_kind", "category"])
     try:
-        rows = pq.read_table(manifest, columns=["garment_id", "valid", "problem", "problem_kind", "category"])
+        rows = pq.read_table(manifest, columns=columns).to_pylist()
     except Exception as exc:  # noqa: BLE001 - any unreadable manifest is one error naming it
         raise SourceError(f"{manifest}: not a generate manifest ({type(exc).__name__}: {exc})") from None
     items = []
-    for k, row in enumerate(rows.to_pylist()):
+    for k, row in enumerate(rows):
         raw, category = row["garment_id"], row["category"]
         problem = _id_problem(raw)
         if problem:  # never joined to a path: a hostile manifest cannot point outside the folder
@@ -333,13 +341,16 @@ def _plan_generated(path: Path, source: str) -> list[IngestItem]:
             items.append(IngestItem(gid, source, ItemKind.FILE, None, category, problem_kind="bad_id",
                                     problem=f"{manifest}: row {k}: garment id {str(raw)[:80]!r} {problem}"))
             continue
-        spec = path / "patterns" / raw / "pattern.json"
-        if not row["valid"]:
+        spec = path / ("garments" if garments else "patterns") / raw / "pattern.json"
+        valid, reason = ((row["pattern_status"] == "ok", row["pattern_reason"]) if garments
+                         else (row["valid"], row["problem"]))
+        if not valid:
             items.append(IngestItem(raw, source, ItemKind.FILE, None, category, path=str(spec),
-                                    problem_kind=row["problem_kind"] or "invalid",
-                                    problem=f"{spec}: invalid when generated: {row['problem'] or 'no reason given'}"))
+                                    problem_kind=(None if garments else row["problem_kind"]) or "invalid",
+                                    problem=f"{spec}: invalid when generated: {reason or 'no reason given'}"))
             continue
         items.append(_file_item(spec, source, raw, None, category))
+    check_unique_ids(items)
     return items
 
 

@@ -1,7 +1,8 @@
 """Batch draping: plan the garments of a source, drape one garment to a folder, write the manifest.
 
 Sources: one spec file, a dataset (``manifest.parquet`` + ``specs/<id>.json``, docs/DESIGN.md section 2),
-or ``"library"`` (samples of the project's templates, written to ``OUT/specs`` first). Every garment
+the output of ``dresscode generate`` (ids from its manifest), or ``"library"`` (samples of the project's
+templates, written to ``OUT/specs`` first). A batch first removes the temp files a killed run left in OUT. Every garment
 goes to ``OUT/<garment_id>/`` (garment.glb, garment.obj/.mtl, stats.json); a finished garment whose
 ``stats.json`` carries the same key (spec sha256, body, config) is reused, not re-draped. A garment
 that fails is recorded with its reason; it never stops the batch. A spec is validated before it is
@@ -28,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dresscode.data.atomic import atomic_write_text, atomic_write_with
+from dresscode.data.atomic import atomic_write_text, atomic_write_with, sweep_temp_files
 from dresscode.drape.config import DrapeConfig
 from dresscode.drape.quality import FailureReason
 from dresscode.errors import DressCodeError, PatternError
@@ -51,6 +52,14 @@ def _sha256(path: str | os.PathLike) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+def _spec_sha256(path: str | None) -> str:
+    """The spec's sha256, or "unreadable" (its drape then fails on reading it, naming the problem)."""
+    try:
+        return _sha256(path)
+    except (OSError, TypeError):
+        return "unreadable"
+
+
 @lru_cache(maxsize=8)
 def body_key(body_path: str | None) -> str:
     """Cache key part of a body: "default" or the OBJ's content hash."""
@@ -59,22 +68,28 @@ def body_key(body_path: str | None) -> str:
 
 def drape_key(item: DrapeItem, config: DrapeConfig, body_path: str | None) -> str:
     """The cache key of one drape: spec content, body, config (device-independent)."""
-    payload = json.dumps({"spec": item.spec_sha256 or _sha256(item.spec_path), "body": body_key(body_path),
+    payload = json.dumps({"spec": item.spec_sha256 or _spec_sha256(item.spec_path), "body": body_key(body_path),
                           "config": config.hashable()}, sort_keys=True)
     return hashlib.sha256(payload.encode()).hexdigest()[:24]
 
 
 def plan_items(source: str, out: str | os.PathLike, *, per_category: int = 2, seed: int = 0,
                limit: int | None = None) -> list[DrapeItem]:
-    """The garments of ``source`` (a spec file, a dataset folder or "library") -> DrapeItems."""
+    """The garments of ``source`` (a spec file, a dataset folder, a generate output or "library") ->
+    DrapeItems. Removes the temp files a killed run left in ``out`` first (every file is written
+    atomically: what a reader finds is whole)."""
     from dresscode.data.sources import check_garment_id, garment_id_from
 
     out = Path(out)
+    if out.is_dir():
+        sweep_temp_files(out)
     if source == "library":
         items = _library_items(out, per_category, seed)
     elif Path(source).is_file():
         p = Path(source)
         items = [DrapeItem(garment_id_from(p.stem), str(p), str(out), "", _sha256(p))]
+    elif _is_generated(source):
+        items = _generated_items(source, out)
     else:
         items = _dataset_items(source, out)
     for item in items:
@@ -113,6 +128,26 @@ def _library_items(out: Path, per_category: int, seed: int) -> list[DrapeItem]:
                 atomic_write_text(path, text)
             items.append(DrapeItem(gid, str(path), str(out / gid), category,
                                    hashlib.sha256(text.encode()).hexdigest()))
+    return items
+
+
+def _is_generated(source: str) -> bool:
+    from dresscode.data.sources import Layout, detect_layout
+
+    return Path(source).is_dir() and detect_layout(source) is Layout.GENERATED
+
+
+def _generated_items(source: str, out: Path) -> list[DrapeItem]:
+    """The patterns of a ``dresscode generate`` output, by its manifest's ids; a pattern that was invalid
+    when generated is a row with that reason (its drape checks it again and simulates nothing), a row
+    whose id is unsafe refuses the plan."""
+    from dresscode.data.sources import plan_generated
+
+    items = []
+    for it in plan_generated(source):
+        if it.problem_kind == "bad_id":
+            raise DressCodeError(it.problem)
+        items.append(DrapeItem(it.garment_id, it.path, str(out / it.garment_id), it.category or "", it.sha256))
     return items
 
 
@@ -165,11 +200,8 @@ def drape_item(item: DrapeItem, config: DrapeConfig, *, body_path: str | None = 
                  "key": key}
         atomic_write_text(stats_path, json.dumps(stats, indent=2) + "\n")
         return _row(item, stats, key, cached=False)
-    paths = write_garment(result, item.out_dir, body=False)
-    stats = json.loads(paths["stats"].read_text())
-    stats["key"] = key
-    atomic_write_text(stats_path, json.dumps(stats, indent=2) + "\n")
-    return _row(item, stats, key, cached=False)
+    paths = write_garment(result, item.out_dir, body=False, stats={"key": key})  # stats.json last, with its key
+    return _row(item, json.loads(paths["stats"].read_text()), key, cached=False)
 
 
 _GATES = ("seam_gap_mm", "junction_gap_mm", "inside_share", "self_collisions", "max_stretch", "p99_stretch",

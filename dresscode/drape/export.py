@@ -283,19 +283,21 @@ def write_outfit(results, out: str | os.PathLike, *, body=True) -> dict[str, Pat
     return paths
 
 
-def stats_json(result) -> str:
-    """stats.json of a draped garment (a ``DrapeResult``): the gates, the config used, the garment's panels."""
+def stats_json(result, extra: dict | None = None) -> str:
+    """stats.json of a draped garment (a ``DrapeResult``): the gates, the config used, the garment's panels,
+    then ``extra`` (a batch's cache key, say)."""
     payload = {"garment": result.garment.name, **result.stats.to_dict(), "config": result.config.hashable(),
-               "panels": list(result.garment.panel_names), "layers": list(result.layers)}
+               "panels": list(result.garment.panel_names), "layers": list(result.layers), **(extra or {})}
     return json.dumps(payload, indent=2, sort_keys=False)
 
 
 def write_garment(result, out: str | os.PathLike, *, body=True, material=None,
-                  tile_cm: float | None = None) -> dict[str, Path]:
+                  tile_cm: float | None = None, stats: dict | None = None) -> dict[str, Path]:
     """Write DIR/garment.glb, garment.obj + garment.mtl, stats.json; with ``material`` (a
     ``MaterialMaps`` or a material folder) also diffuse.png, normal.png, roughness.png; with ``body``
     (and a body on the result) the GLB's ``body`` node and body.obj. ``tile_cm``: fabric per texture
-    tile (None: the drape's ``uv_tile_cm``).
+    tile (None: the drape's ``uv_tile_cm``). ``stats``: more fields for stats.json, written last, once
+    (a reader that finds stats.json finds the other files complete).
 
     Returns the paths by name: glb, obj, mtl, stats (, diffuse, normal, roughness) (, body)."""
     material = None if material is None else as_material(material)  # a folder is read once
@@ -310,8 +312,8 @@ def write_garment(result, out: str | os.PathLike, *, body=True, material=None,
     obj = write_obj(out / "garment.obj", result.vertices, g.faces, uv=np.asarray(mesh.visual.uv),
                     normals=np.asarray(mesh.vertex_normals), groups=groups, material=FABRIC,
                     textures={role: p.name for role, p in maps.items()} or None)
-    paths = {"glb": glb, "obj": obj, "mtl": obj.with_suffix(".mtl"), **maps,
-             "stats": atomic_write_text(out / "stats.json", stats_json(result) + "\n")}
+    paths = {"glb": glb, "obj": obj, "mtl": obj.with_suffix(".mtl"), **maps}
     if has_body:
         paths["body"] = write_obj(out / "body.obj", np.asarray(result.body.vertices), np.asarray(result.body.faces))
+    paths["stats"] = atomic_write_text(out / "stats.json", stats_json(result, stats) + "\n")
     return paths

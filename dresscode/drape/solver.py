@@ -14,6 +14,10 @@ rest length ramps to zero (gravity off), then the stitched pairs welded into sin
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+import tempfile
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -26,21 +30,44 @@ from dresscode.drape.newton_private import solver_vbd_adaptive
 __all__ = ["ClothSolver", "Collider", "flat_rest_frames", "resolve_device"]
 
 
+NO_DRIVER = "Could not find or load the NVIDIA CUDA driver"  # warp's line on every machine without CUDA
+
+
+@contextlib.contextmanager
+def _without_no_driver_line():
+    """Drop warp's native "no CUDA driver" line (C code writes it to fd 2 as the library loads, once per
+    process: every worker of a CPU batch printed it); anything else written meanwhile is passed on."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as captured:
+        os.dup2(captured.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            captured.seek(0)
+            text = captured.read().decode("utf-8", "replace")
+            sys.stderr.write("".join(line for line in text.splitlines(keepends=True) if NO_DRIVER not in line))
+
+
 @lru_cache(maxsize=1)
 def _warp():
     """Import warp (and newton) on first use; a clear message when the [gpu] extra is missing."""
-    try:
-        import warp as wp
+    with _without_no_driver_line():
+        try:
+            import warp as wp
 
-        import newton  # noqa: F401
-    except ImportError as err:  # pragma: no cover - depends on the environment
-        raise ImportError("draping needs warp-lang and newton: pip install 'dresscode[gpu]'") from err
-    # module loads and compiles are info messages: a drape prints its own progress and verdict
-    if hasattr(wp.config, "log_level"):  # warp >= 1.20; older releases had a quiet flag
-        wp.config.log_level = wp.LOG_WARNING
-    else:
-        wp.config.quiet = True
-    wp.init()
+            import newton  # noqa: F401
+        except ImportError as err:  # pragma: no cover - depends on the environment
+            raise ImportError("draping needs warp-lang and newton: pip install 'dresscode[gpu]'") from err
+        # module loads and compiles are info messages: a drape prints its own progress and verdict
+        if hasattr(wp.config, "log_level"):  # warp >= 1.20; older releases had a quiet flag
+            wp.config.log_level = wp.LOG_WARNING
+        else:
+            wp.config.quiet = True
+        wp.init()
     return wp
 
 

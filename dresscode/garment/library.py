@@ -22,7 +22,7 @@ import json
 import os
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 from multiprocessing import get_context
 from pathlib import Path
@@ -171,9 +171,9 @@ def build_library(prompts: str | os.PathLike, out: str | os.PathLike, config: Ga
             if progress:
                 progress(1)
     else:
-        with _pool(workers, options) as pool:
-            for row in pool.map(_make_in_worker, items, [str(out)] * len(items)):
-                rows.append(row)
+        with _pool(workers, options) as pool:  # rows as garments finish (the manifest sorts them by id)
+            for future in as_completed([pool.submit(_make_in_worker, item, str(out)) for item in items]):
+                rows.append(future.result())
                 if progress:
                     progress(1)
     return finish_library(out, rows, seconds=time.perf_counter() - started)

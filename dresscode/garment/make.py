@@ -11,7 +11,9 @@ garment folder:
     garment.json                          prompts, seeds, model hashes, attempts and reasons, seconds per stage
 
 A pattern whose drape fails its gates is replaced by the next draw, up to ``config.attempts`` (as
-DressCode resamples until the simulation succeeds); every attempt and its reason is recorded.
+DressCode resamples until the simulation succeeds); every attempt and its reason is recorded. The
+solver's own retry of a failed drape with safer settings (several times the cost of a drape, and
+rarely a rescue: docs/benchmarks/drape-cpu.md) runs for the last attempt's pattern only.
 """
 
 from __future__ import annotations
@@ -120,6 +122,7 @@ class GarmentMaker:
     def _pattern_and_drape(self, shape: str, seed: int, outcome: Outcome, out: Path, *, drape: bool):
         """Draw a pattern, drape it; on a failed drape draw the next, up to ``attempts``. The last drape
         (None when no pattern was valid, or ``drape`` is off: then the first valid pattern is kept)."""
+        from dresscode.data.sources import garment_id_from
         from dresscode.drape.run import drape_pattern
         from dresscode.garments.attributes import read_attributes
         from dresscode.pattern.draw import save_svg
@@ -137,7 +140,7 @@ class GarmentMaker:
                     entry.update(status="failed", reason=f"no valid pattern: {problem}")
                     continue
                 entry.update(status="ok", reason=None)
-                pattern = item.pattern.with_(name="garment")
+                pattern = item.pattern.with_(name=garment_id_from(out.name))  # names it in logs and the GLB
                 outcome.category = str(read_attributes(pattern).as_dict().get("category") or "") or None
                 outcome.files["pattern"] = save_pattern(pattern, out / "pattern.json").name
                 outcome.files["svg"] = save_svg(pattern, out / "pattern.svg").name
@@ -145,7 +148,10 @@ class GarmentMaker:
                 outcome.attempts.append({"attempt": attempt + 1, "seed": draw_seed, "pattern": "valid"})
                 return None
             with outcome.stage("drape") as entry:
-                result = drape_pattern(pattern, self.body, config=self.config.drape, device=self.config.drape_device)
+                # the solver's own retry (safer settings, several times the cost) only for the last pattern: a
+                # failing pattern is replaced by the next draw, which costs one drape
+                result = drape_pattern(pattern, self.body, config=self.config.drape, device=self.config.drape_device,
+                                       retry=attempt == self.config.attempts - 1)
                 stats = result.stats
                 outcome.attempts.append({"attempt": attempt + 1, "seed": draw_seed, "pattern": "valid",
                                          "drape": "ok" if stats.ok else stats.reason, "reason": stats.message or None,

@@ -30,7 +30,6 @@ samples, so the dataset it made is what ``sample_valid`` gives, not what ``sampl
 from __future__ import annotations
 
 import copy
-import json
 import os
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -113,14 +112,15 @@ class Template:
 
     @classmethod
     def from_file(cls, path: str | os.PathLike) -> "Template":
+        from dresscode.pattern.spec import parse_spec_json
+
         path = Path(path)
         try:
-            spec = json.loads(path.read_text(encoding="utf-8"))
+            data = path.read_bytes()
         except OSError as exc:
             raise PatternError(f"cannot read: {exc.strerror or exc}", kind="unreadable", source=str(path)) from None
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise PatternError(f"invalid JSON: {exc}", kind="invalid_json", source=str(path)) from None
-        return cls.from_spec(spec, name=path.stem, source=str(path))
+        # not UTF-8, not JSON, too deep, a key twice in one object: one PatternError naming the file
+        return cls.from_spec(parse_spec_json(data, source=str(path)), name=path.stem, source=str(path))
 
     @classmethod
     def from_spec(cls, spec: dict, *, name: str | None = None, source: str | None = None) -> "Template":

@@ -83,6 +83,8 @@ def load_sampler(model: str, device: str):
 
 def run_chunk(chunk: Chunk, out: str | os.PathLike, config: GenerateConfig, sampler, device: str) -> dict:
     """Generate ``chunk`` into ``out`` (or find it finished); returns what happened to it."""
+    from dresscode.assistant.split import split_prompt
+
     record = record_path(out, chunk.index)
     if is_finished(out, chunk):
         return {"index": chunk.index, "record": str(record), "count": len(chunk.items), "reused": True, "seconds": 0.0}
@@ -92,7 +94,9 @@ def run_chunk(chunk: Chunk, out: str | os.PathLike, config: GenerateConfig, samp
     for batch in batches(chunk.items, config.batch_size):
         seed = sample_seed(config.seed, batch[0].prompt_index, batch[0].sample_index)
         t0 = time.perf_counter()
-        generation = sampler.generate([item.prompt for item in batch], seed=seed, config=sample_config)
+        # SewingGPT reads the shape words only: a prompts file serves the garment chain too ("... in red denim")
+        shapes = [split_prompt(item.prompt).shape for item in batch]
+        generation = sampler.generate(shapes, seed=seed, config=sample_config)
         share = (time.perf_counter() - t0) / len(batch)
         for item, generated in zip(batch, generation.items):
             t1 = time.perf_counter()

@@ -138,12 +138,14 @@ def canonical_device(device: str | torch.device) -> torch.device:
 
 
 def import_transformers():
-    """The transformers module, or a TextEncoderError saying how to install it."""
+    """The transformers module, or a TextEncoderError saying how to install it. Its per-load progress
+    bar ("Loading weights", a line per model and worker process) is turned off: a load takes a second."""
     try:
         import transformers
     except ImportError as err:
         raise TextEncoderError("the text encoders need transformers and safetensors "
                                "(pip install transformers safetensors)") from err
+    transformers.utils.logging.disable_progress_bar()
     return transformers
 
 

@@ -51,6 +51,25 @@ def test_the_stages_are_checked():
         GarmentConfig(stages=("pattern", "render"))
 
 
+def test_generate_makes_whole_garments_by_default_with_verified_sampling():
+    import argparse
+
+    from dresscode.errors import DressCodeError
+    from dresscode.garment.config import STAGES
+    from dresscode.generate.cli import _config, add_generate_parser, garment_config, stages_of
+
+    parser = argparse.ArgumentParser()
+    add_generate_parser(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["generate", "prompts.txt", "--out", "lib"])
+    assert stages_of(args.stages) == STAGES
+    config = garment_config(args, stages_of(args.stages))
+    assert (config.candidates, config.rounds, config.stages) == (4, 2, STAGES)
+    patterns = parser.parse_args(["generate", "prompts.txt", "--out", "lib", "--stages", "pattern"])
+    assert stages_of(patterns.stages) == ("pattern",) and _config(patterns).candidates == 1
+    with pytest.raises(DressCodeError, match="add drape"):
+        garment_config(args, stages_of("pattern,render"))
+
+
 @pytest.mark.slow
 def test_one_prompt_gives_a_draped_textured_garment(tmp_path, maker_textured):
     import trimesh

@@ -213,11 +213,12 @@ def test_cli_generate_without_orchestrator(tmp_path, capsys, model, prompts_file
 
     out = tmp_path / "cli"
     code = main(["generate", str(prompts_file), "--out", str(out), "--model", str(model), "--count", "1",
-                 "--seed", "3", "--devices", "cpu", "--batch-size", "1", "--attempts", "1", "--max-panels", "3",
+                 "--seed", "3", "--devices", "cpu", "--stages", "pattern", "--batch-size", "1", "--attempts", "1", "--max-panels", "3",
                  "--no-orchestrator"])
     assert code == 0 and "library:" in capsys.readouterr().out
     rows = manifest(out)
     assert [r["seed"] for r in rows] == [sample_seed(3, i, 0) for i in range(3)]  # batch 1: each its own seed
     assert main(["generate", "--prompt", "a skirt", "--out", str(tmp_path / "one"), "--model", str(model),
-                 "--devices", "cpu", "--attempts", "1", "--max-panels", "3", "--no-orchestrator"]) == 0
+                 "--devices", "cpu", "--stages", "pattern", "--attempts", "1", "--max-panels", "3",
+                 "--no-orchestrator"]) == 0
     assert manifest(tmp_path / "one")[0]["prompt"] == "a skirt"

@@ -17,6 +17,11 @@ from dresscode.data.captioning.base import forbidden_words
     ("a light jacket in dark green wool", "a light jacket", "dark green wool"),
     ("a sleeveless top with red polka dots on white", "a sleeveless top", "red polka dots on white"),
     ("blue jeans", "jeans", "blue denim"),
+    # an article after the preposition, and one word the lists lack, stay with the fabric
+    ("t-shirt, regular fit, in heather grey cotton jersey", "t-shirt, regular fit", "heather grey cotton jersey"),
+    ("sleeveless dress, midi, in a floral print linen", "sleeveless dress, midi", "floral print linen"),
+    ("a dress with a floral print", "a dress", "floral print"),
+    ("a t-shirt with long sleeves in red", "a t-shirt with long sleeves", "red"),
 ])
 def test_a_request_splits_into_shape_and_fabric(prompt, shape, texture):
     split = split_prompt(prompt)

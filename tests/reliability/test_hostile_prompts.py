@@ -151,7 +151,7 @@ def test_generate_keeps_the_contact_sheet_and_the_records_well_formed(tmp_path, 
     flags = [a for p in MARKUP + list(NEWLINES) for a in ("--prompt", p)]
     for name, argv in {"file": [str(path)], "flags": flags}.items():
         out = tmp_path / name
-        rc = main(["generate", *argv, "--out", str(out), "--batch-size", "4", "--attempts", "2", "--no-orchestrator"])
+        rc = main(["generate", *argv, "--out", str(out), "--stages", "pattern", "--batch-size", "4", "--attempts", "2", "--no-orchestrator"])
         assert rc == 0, capsys.readouterr().err
         summary = json.loads((out / "summary.json").read_text())
         assert summary["contact_sheet"] and summary["contact_sheet_error"] is None

@@ -361,7 +361,7 @@ def test_the_same_id_from_two_sources_fails_the_plan_naming_it(tmp_path, library
 def generated(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("gen") / "G"
     run = _cli("generate", "--prompt", "a t-shirt", "--prompt", "a skirt", "--count", "2", "--out", str(out),
-               timeout=600)
+               "--stages", "pattern", timeout=600)
     assert run.returncode == 0, run.stderr[-2000:]
     return out
 
@@ -379,6 +379,53 @@ def test_generate_output_is_its_own_layout_with_the_manifest_ids(generated, tmp_
     assert set(manifest.index) | set(_table(vdir, "quarantine.parquet")["input"]) == set(rows["garment_id"])
     assert set(manifest.index) <= set(valid.index) and len(manifest) >= 1
     assert (manifest["category"] == valid.loc[manifest.index, "category"]).all()
+
+
+def _as_garment_library(generated: Path, folder: Path, ids: list[str] | None = None) -> Path:
+    """A garment library's layout (garments/<id>/pattern.json, the product's manifest columns) made from the
+    pattern library ``generated``, with the manifest rows of ``ids`` (default: all, in order)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    rows = _table(generated, "manifest.parquet")
+    ids = list(rows["garment_id"]) if ids is None else ids
+    by_id = rows.set_index("garment_id")
+    for gid in set(ids):
+        (folder / "garments" / gid).mkdir(parents=True, exist_ok=True)
+        shutil.copy(generated / "patterns" / gid / "pattern.json", folder / "garments" / gid / "pattern.json")
+    pq.write_table(pa.Table.from_pylist([
+        {"garment_id": gid, "category": by_id.loc[gid, "category"], "folder": f"garments/{gid}",
+         "pattern_status": "ok" if by_id.loc[gid, "valid"] else "failed",
+         "pattern_reason": None if by_id.loc[gid, "valid"] else "invalid"} for gid in ids]),
+        folder / "manifest.parquet")
+    return folder
+
+
+def test_drape_plans_a_generate_output_by_its_manifest_ids(generated, tmp_path):
+    """Every file of a generate output is pattern.json: drape names each garment by its manifest row."""
+    from dresscode.drape.batch import plan_items
+
+    rows = _table(generated, "manifest.parquet")
+    garments = _as_garment_library(generated, tmp_path / "L")
+    for source in (generated, garments):
+        items = plan_items(str(source), tmp_path / f"drape-{source.name}")
+        assert [i.garment_id for i in items] == list(rows["garment_id"])
+        assert [Path(i.spec_path).parent.name for i in items] == list(rows["garment_id"])
+        assert [i.category for i in items] == list(rows["category"])
+        assert len({i.out_dir for i in items}) == len(items)
+    summary = build_dataset([str(garments)], tmp_path / "ds", SMALL)
+    assert summary["sources"] == {str(garments): "generated"} and summary["counts"]["planned"] == len(rows)
+
+
+def test_two_manifest_rows_of_one_id_are_an_error_never_a_silent_drop(generated, tmp_path):
+    from dresscode.drape.batch import plan_items
+
+    gid = _table(generated, "manifest.parquet")["garment_id"][0]
+    twice = _as_garment_library(generated, tmp_path / "L", [gid, gid])
+    with pytest.raises(SourceError, match=f"'{gid}'"):
+        plan_items(str(twice), tmp_path / "drape")
+    run = _cli("ingest", str(twice), "--out", str(tmp_path / "ds"))
+    assert run.returncode == 2 and gid in run.stderr.strip().splitlines()[-1]
 
 
 # --- 6. the version follows the contents ----------------------------------------------------------

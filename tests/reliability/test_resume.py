@@ -236,7 +236,7 @@ def test_training_resumes_from_its_last_checkpoint(tmp_path):
 
 GENERATE = ["generate", "--prompt", "a knee-length skirt, flared", "--prompt", "t-shirt, short sleeves",
             "--prompt", "wide-leg pants", "--out", "lib", "--count", "1", "--batch-size", "1", "--shard-size", "1",
-            "--attempts", "2"]
+            "--attempts", "2", "--stages", "pattern"]
 
 
 def _generate_killed_and_resumed(tmp_path: Path, extra: list[str]) -> tuple[Path, Path]:
@@ -320,8 +320,6 @@ def test_drape_resumes_from_its_finished_garments(tmp_path):
     assert leftovers(killed / "drapes") == []
 
 
-@pytest.mark.xfail(strict=True, reason="drape_batch (dresscode/drape/batch.py) never sweeps the temp files a killed "
-                   "write leaves in OUT/ and OUT/<garment>/ (ingest, tokenize and generate do)")
 def test_drape_sweeps_what_a_killed_write_left(tmp_path):
     """A batch whose garments are all finished (stats.json with their key, as a drape writes it) re-runs in
     seconds; what a write killed before its rename left must be gone after it."""

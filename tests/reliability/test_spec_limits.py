@@ -475,6 +475,31 @@ def test_duplicate_json_keys_are_refused_naming_the_key(tmp_path):
     assert summary["counts"]["quarantine_reasons"] == {"duplicate_key": 1}
 
 
+def test_a_template_with_a_key_twice_is_refused_naming_the_file(tmp_path, template_files):
+    from dresscode.garments.template import Template
+
+    tee = next(f for f in template_files if f.name == "tee.json")
+    text = tee.read_text()
+    path = tmp_path / "tee.json"
+    path.write_text(text.replace("{", '{"parameters": {}, ', 1))  # a second "parameters" at the top
+    with pytest.raises(PatternError, match=r"tee\.json: key 'parameters' occurs twice") as info:
+        Template.from_file(path)
+    assert info.value.kind == "duplicate_key"
+
+
+def test_an_error_naming_a_hostile_panel_stays_one_line(tmp_path):
+    spec = _two_squares()
+    panels = spec["pattern"]["panels"]
+    hostile = "front\nmtllib /etc/passwd\x1b[2J"
+    panels[hostile] = panels.pop("front")
+    panels[hostile]["edges"][1] = {"endpoints": [1, 3]}  # an open loop, reported naming the panel
+    spec["pattern"]["stitches"] = []
+    path = _write(tmp_path, spec)
+    message = str(_first_problem(path))
+    assert "\n" not in message and "\x1b" not in message
+    assert "front\\nmtllib /etc/passwd\\x1b[2J" in message and str(path) in message
+
+
 # --- 5. drape validates first and writes only inside --out -----------------------------------------
 
 def _open_loop(spec: dict) -> dict:
