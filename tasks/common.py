@@ -1,12 +1,33 @@
-"""Shared task helpers: retry only transient failures, cache keys from content."""
+"""Shared task helpers: retry only transient failures, cache keys from content, process-wide resources."""
 
 from __future__ import annotations
 
+import functools
 import os
+import threading
 import uuid
 from pathlib import Path
 
 from dresscode.errors import is_transient
+
+
+def kept_for_the_process(maxsize: int = 2):
+    """``functools.lru_cache`` for what a task makes once per process (a pool of worker processes, loaded
+    models), safe when the task runner starts many tasks at once: a plain lru_cache lets every thread that
+    misses together make its own (six garment tasks made six pools, each loading the models)."""
+    def wrap(make):
+        cached = functools.lru_cache(maxsize=maxsize)(make)
+        lock = threading.Lock()
+
+        @functools.wraps(make)
+        def get(*args):
+            with lock:
+                return cached(*args)
+
+        get.cache_clear = cached.cache_clear
+        return get
+
+    return wrap
 
 
 def retry_transient(task, task_run, state) -> bool:

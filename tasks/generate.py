@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from concurrent.futures.process import BrokenProcessPool
-from functools import lru_cache
 
 from prefect import task
 
@@ -11,7 +10,7 @@ from dresscode.generate import library
 from dresscode.generate.config import GenerateConfig
 from dresscode.generate.plan import load_plan
 from dresscode.generate.workers import DeviceWorker, make_workers
-from dresscode_tasks.common import retry_transient
+from dresscode_tasks.common import kept_for_the_process, retry_transient
 
 
 @task(name="plan-generation", tags=["generate"])
@@ -23,7 +22,7 @@ def plan_generation(prompts: str, out: str, model: str, config: GenerateConfig) 
             "cuda": any(d.startswith("cuda") for d in plan.devices)}
 
 
-@lru_cache(maxsize=4)
+@kept_for_the_process(maxsize=4)
 def _workers(model: str, devices: tuple[str, ...], threads: int) -> list[DeviceWorker]:
     """One worker per device, kept for the life of this process (each holds its loaded model)."""
     return make_workers(model, devices, threads=threads)

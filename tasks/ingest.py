@@ -13,7 +13,7 @@ from prefect import task
 from dresscode.config import IngestConfig
 from dresscode.data import ingest
 from dresscode.data.sources import IngestItem, ItemKind
-from dresscode_tasks.common import folder_id, retry_transient
+from dresscode_tasks.common import folder_id, kept_for_the_process, retry_transient
 
 
 def _item_from_dict(d: dict) -> IngestItem:
@@ -43,7 +43,7 @@ def _load_plan(version_dir: str) -> ingest.Plan:
     return ingest.Plan(data["version"], version_dir, tuple(_item_from_dict(d) for d in data["items"]), data["layouts"])
 
 
-@lru_cache(maxsize=1)
+@kept_for_the_process(maxsize=1)
 def _pool(workers: int) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(workers)
 

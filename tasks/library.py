@@ -5,13 +5,12 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import asdict
-from functools import lru_cache
 
 from prefect import task
 
 from dresscode.garment import library
 from dresscode.garment.config import GarmentConfig
-from dresscode_tasks.common import folder_id, retry_transient
+from dresscode_tasks.common import folder_id, kept_for_the_process, retry_transient
 
 
 @task(name="plan-library", tags=["library"])
@@ -20,8 +19,9 @@ def plan_library(prompts: str, count: int, seed: int) -> list[dict]:
     return [asdict(item) for item in library.plan_library(prompts, count=count, seed=seed)]
 
 
-@lru_cache(maxsize=2)
+@kept_for_the_process()
 def _pool(workers: int, model: str | None, texture_model: str | None, body: str | None, config: GarmentConfig):
+    """The run's one pool of worker processes (each loads the models once)."""
     return library._pool(workers, {"model": model, "texture_model": texture_model, "body": body, "config": config})
 
 
