@@ -10,6 +10,14 @@ of the particles). Prints a per-category table and writes a JSON report.
     .venv/bin/python -m benchmarks.bench_drape --per-category 2 --workers 2     # two drapes at once on 2 cores
     .venv/bin/python -m benchmarks.bench_drape --per-category 8 --categories pants,jumpsuit
     .venv/bin/python -m benchmarks.bench_drape --per-category 20 --device cuda --workers 4 --rows rows.jsonl
+    .venv/bin/python -m benchmarks.bench_drape --generated 3 --skip-baseline --out out/bench/drape-gen
+
+``--generated N`` drapes what users drape: N patterns a category drawn by the shipped SewingGPT (verified
+sampling, as ``dresscode garment`` draws them) from the prompts of ``benchmarks/generated_prompts.json``
+(three or more a category, in the captions' style and in free wording), each garment counted in its
+prompt's category, the first pattern only (no resampling): a pattern that decodes invalid is a failure of
+reason "pattern". With ``--out`` a contact sheet of front renders (``OUT/contact_sheet.png``) shows what each
+verdict was given to.
 
 Kernels compile once (about a minute on an empty warp cache); a warm-up drape of the first garment
 (whole, at the benchmark's settings) runs first in each worker and is not counted. ``--workers`` runs
@@ -37,6 +45,63 @@ from pathlib import Path
 
 from dresscode.drape.batch import DrapeItem, drape_item, plan_items
 from dresscode.drape.config import DrapeConfig
+
+PROMPTS = Path(__file__).with_name("generated_prompts.json")
+
+
+def generated_prompts(per_category: int, categories: set[str] | None = None) -> list[tuple[str, str, int]]:
+    """(category, prompt, count) so that each category gets ``per_category`` patterns over its prompts."""
+    sets = {k: v for k, v in json.loads(PROMPTS.read_text()).items() if not k.startswith("_")}
+    out = []
+    for category, prompts in sets.items():
+        if categories and category not in categories:
+            continue
+        for k, prompt in enumerate(prompts):
+            count = per_category // len(prompts) + (k < per_category % len(prompts))
+            if count:
+                out.append((category, prompt, count))
+    return out
+
+
+def generated_items(out: Path, per_category: int, seed: int, categories: set[str] | None = None) -> list[DrapeItem]:
+    """Draw the patterns (OUT/generated, resumable) and plan their drapes (OUT/drapes) by the manifest's ids,
+    each garment in its prompt's category."""
+    import pyarrow.parquet as pq
+
+    from dresscode.generate.config import GenerateConfig
+    from dresscode.generate.library import generate_library
+    from dresscode.generate.prompts import PromptSpec
+
+    wanted = generated_prompts(per_category, categories)
+    library = out / "generated"
+    generate_library([PromptSpec(prompt, count) for _, prompt, count in wanted], library,
+                     GenerateConfig(seed=seed, candidates=4, rounds=2))
+    rows = pq.read_table(library / "manifest.parquet", columns=["garment_id", "prompt_index"]).to_pylist()
+    category = {r["garment_id"]: wanted[r["prompt_index"]][0] for r in rows}
+    return [replace(i, category=category[i.garment_id]) for i in plan_items(str(library), out / "drapes")]
+
+
+def contact_sheet(rows: list[dict], path: Path, size: int = 192) -> Path:
+    """Front renders of the draped garments in a grid, each labelled with its id, category and verdict."""
+    from PIL import Image, ImageDraw
+
+    from dresscode.body import default_body
+    from dresscode.render.views import render_mesh_views
+
+    body, cols, label = default_body(), 8, 30
+    sheet = Image.new("RGB", (cols * size, -(-len(rows) // cols) * (size + label)), "white")
+    draw = ImageDraw.Draw(sheet)
+    for k, row in enumerate(rows):
+        x, y = k % cols * size, k // cols * (size + label)
+        glb = Path(row["out_dir"]) / "garment.glb"
+        if glb.is_file():
+            view = render_mesh_views(glb, body, views=("front",), size=(size, size))["front"]
+            sheet.paste(Image.fromarray(view), (x, y))
+        verdict = "ok" if row["ok"] else str(row["reason"])
+        draw.text((x + 4, y + size + 2), f"{row['garment_id']} {row['category']}"[:34], fill="black")
+        draw.text((x + 4, y + size + 15), verdict, fill="darkgreen" if row["ok"] else "firebrick")
+    sheet.save(path)
+    return path
 
 
 def _run(args: tuple) -> dict:
@@ -132,6 +197,8 @@ def table(rows: list[dict], base: list[dict]) -> list[dict]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--per-category", type=int, default=20)
+    ap.add_argument("--generated", type=int, metavar="N", help="drape N SewingGPT patterns a category instead of "
+                    "library garments (the prompts of benchmarks/generated_prompts.json)")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--edge-cm", type=float, default=2.0)
     ap.add_argument("--baseline-edge-cm", type=float, default=4.0)
@@ -147,9 +214,12 @@ def main() -> int:
     config = replace(DrapeConfig(), edge_cm=args.edge_cm)
     with tempfile.TemporaryDirectory() as tmp:
         out = args.out or Path(tmp)
-        items = plan_items("library", out, per_category=args.per_category, seed=args.seed)
-        if args.categories:
-            items = [i for i in items if i.category in set(args.categories.split(","))]
+        wanted = set(args.categories.split(",")) if args.categories else None
+        if args.generated:
+            items = generated_items(out, args.generated, args.seed, wanted)
+        else:
+            items = plan_items("library", out, per_category=args.per_category, seed=args.seed)
+            items = [i for i in items if not wanted or i.category in wanted]
         items = round_robin(items)  # a run stopped by a time limit has reached every category
         if args.workers <= 1:
             _warm((items[0], config, args.device))
@@ -168,6 +238,8 @@ def main() -> int:
         by_id = {**earlier, **{r["garment_id"]: r for r in new}}
         rows = [by_id[i.garment_id] for i in items]
         wall = wall / len(todo) * len(rows) if todo else float("nan")  # this run's rate, over the whole set
+        if args.out:
+            print(f"contact sheet: {contact_sheet(rows, args.out / 'contact_sheet.png')}", flush=True)
     rep = table(rows, base)
     print(f"\n{'category':22s} {'n':>3s} {'success':>8s} {'mean s':>8s} {'max s':>8s} {'particles':>9s} "
           f"{'base s':>7s} {'base ok':>7s}  failures")

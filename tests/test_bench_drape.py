@@ -25,3 +25,21 @@ def test_round_robin_reaches_every_category_first():
     items = [DrapeItem(f"{c}{k}", "", "", c) for c in "xyz" for k in range(3 if c != "z" else 1)]
     order = [i.garment_id for i in round_robin(items)]
     assert order == ["x0", "y0", "z0", "x1", "y1", "x2", "y2"]
+
+
+def test_the_generated_prompt_set_covers_every_category_with_three_prompts():
+    from benchmarks.bench_drape import generated_prompts
+    from dresscode.assistant.split import split_prompt
+    from dresscode.garments.categories import Category
+
+    for n in (1, 3, 5, 16):
+        counts: dict[str, int] = {}
+        for category, prompt, count in generated_prompts(n):
+            counts[category] = counts.get(category, 0) + count
+            assert split_prompt(prompt).shape == prompt  # shape words only: nothing for the texture model
+        assert counts == {c.value: n for c in Category}
+    per_category: dict[str, int] = {}
+    for category, _, _ in generated_prompts(100):
+        per_category[category] = per_category.get(category, 0) + 1
+    assert min(per_category.values()) >= 3
+    assert [c for c, _, _ in generated_prompts(2, {"pants", "skirt"})] == ["pants", "pants", "skirt", "skirt"]
