@@ -201,23 +201,27 @@ def summarize(rows: list[dict], prompts: list[dict]) -> dict:
 
 
 def write_report(out: Path, summary: dict, rows: list[dict], prompts: list[dict], *, sheet_prompts: int = 22) -> None:
-    """summary.json, samples.parquet (one row per sample) and a contact sheet of the first sample per prompt."""
+    """samples.parquet (one row per sample), a contact sheet of the first sample per prompt, then summary.json.
+
+    Every file is written atomically and summary.json last: a reader that finds it finds the others whole, and
+    a run killed before it leaves no summary (the evaluation is deterministic: run it again)."""
     import pandas as pd
 
-    from dresscode.data.atomic import atomic_write_text
+    from dresscode.data.atomic import atomic_write_text, atomic_write_with
     from dresscode.pattern.draw import contact_sheet
 
     out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1))
     table = [{k: (json.dumps(v) if isinstance(v, (dict, tuple)) else v) for k, v in r.items() if k != "pattern"}
              for r in rows]
-    pd.DataFrame(table).to_parquet(out / "samples.parquet", index=False)
+    frame = pd.DataFrame(table)
+    atomic_write_with(out / "samples.parquet", lambda tmp: frame.to_parquet(tmp, index=False))
     step = max(1, len(prompts) // sheet_prompts)
     picks = [r for r in rows if r["sample"] == 0 and r["pattern"] is not None and r["prompt_index"] % step == 0]
     if picks:
         patterns = [r["pattern"] for r in picks[:sheet_prompts]]
         titles = [r["prompt"] for r in picks[:sheet_prompts]]
         contact_sheet(patterns, out / "samples.png", columns=6, titles=titles)
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1))
 
 
 def main(argv: list[str] | None = None) -> int:

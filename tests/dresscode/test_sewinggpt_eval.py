@@ -127,3 +127,25 @@ def test_report_files(library_by_category, tmp_path):
     table = pd.read_parquet(tmp_path / "samples.parquet")
     assert len(table) == 24 and set(table["valid"]) == {True}
     assert (tmp_path / "samples.png").stat().st_size > 10_000
+
+
+def test_a_report_cut_short_leaves_no_summary_and_no_half_file(library_by_category, tmp_path, monkeypatch):
+    """summary.json is the finished mark, written last: before, it came first and a kill while the samples
+    were written left a summary beside half a Parquet file."""
+    import dresscode.pattern.draw as draw
+
+    library, _ = library_by_category
+    prompts = [p for p in ev.load_prompts() if p["expect"]["category"] in library][:4]
+    summary, rows = ev.evaluate(FixedSampler(lambda p: library["pants"]), prompts, _references(library), samples=1)
+
+    def killed(*args, **kwargs):
+        raise KeyboardInterrupt  # the run stops while drawing the contact sheet
+
+    monkeypatch.setattr(draw, "contact_sheet", killed)
+    with pytest.raises(KeyboardInterrupt):
+        ev.write_report(tmp_path, summary, rows, prompts)
+    assert not (tmp_path / "summary.json").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["samples.parquet"]  # whole, no temp file beside it
+    monkeypatch.undo()
+    ev.write_report(tmp_path, summary, rows, prompts)  # run again: the same report
+    assert json.loads((tmp_path / "summary.json").read_text()) == json.loads(json.dumps(summary))
