@@ -2,8 +2,8 @@
 
 Sources: one spec file, a dataset (``manifest.parquet`` + ``specs/<id>.json``, docs/DESIGN.md section 2),
 the output of ``dresscode generate`` (ids from its manifest), or ``"library"`` (samples of the project's
-templates, written to ``OUT/specs`` first). A batch first removes the temp files a killed run left in OUT. Every garment
-goes to ``OUT/<garment_id>/`` (garment.glb, garment.obj/.mtl, stats.json); a finished garment whose
+templates, written to ``OUT/specs`` first). A batch first removes the temp files a killed run left in
+OUT. Every garment goes to ``OUT/<garment_id>/`` (garment.glb, garment.obj/.mtl, stats.json); a finished garment whose
 ``stats.json`` carries the same key (spec sha256, body, config) is reused, not re-draped. A garment
 that fails is recorded with its reason; it never stops the batch. A spec is validated before it is
 meshed (the checks of ingest): an invalid one is a row of reason "pattern" naming the problem, and
