@@ -85,8 +85,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
 
 def stages_of(text: str) -> tuple[str, ...]:
-    from dresscode.garment.config import STAGES
-
+    """The --stages list checked (pattern included) and in the chain's order."""
     stages = tuple(s.strip() for s in text.split(",") if s.strip())
     bad = [s for s in stages if s not in STAGES]
     if bad or "pattern" not in stages:
