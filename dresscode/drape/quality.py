@@ -160,7 +160,11 @@ def describe(stats: DrapeStats, config, reason: FailureReason) -> str:
         FailureReason.SELF_COLLISION: f"{stats.self_collisions} self-intersecting triangle pairs",
         FailureReason.SLIPPED: f"the garment's top sank {stats.drop_mm:.0f} mm (max {config.max_drop_mm:.0f} mm)",
     }
-    return text.get(reason, reason.value)
+    line = text.get(reason, reason.value)
+    if reason is FailureReason.SEAM_OPEN and stats.p99_stretch > config.max_p99_stretch:
+        line += (f"; the cloth is stretched {stats.p99_stretch:.0%} (p99, max {stats.max_stretch:.0%}) with the seam "
+                 "still open: the garment is too small for the body there")
+    return line
 
 
 def seams_open(stats: DrapeStats, config) -> bool:

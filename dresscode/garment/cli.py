@@ -10,6 +10,7 @@ import argparse
 from pathlib import Path
 
 from dresscode.errors import DressCodeError
+from dresscode.garment.config import FIT_HELP
 
 __all__ = ["add_garment_parser", "cmd_garment"]
 
@@ -24,7 +25,8 @@ def cmd_garment(args: argparse.Namespace) -> int:
     if args.threads:
         torch.set_num_threads(args.threads)
     config = GarmentConfig(attempts=args.attempts, candidates=args.candidates, texture_size=args.size,
-                           preview_size=args.preview_size, device=args.device, drape_device=args.drape_device)
+                           preview_size=args.preview_size, device=args.device, drape_device=args.drape_device,
+                           fit=not args.no_fit)
     maker = GarmentMaker.load(model=args.model, texture_model=args.texture_model, body=args.body, config=config)
     record = maker.make(args.prompt, args.out, texture=args.texture, seed=args.seed)
     out = Path(args.out)
@@ -32,7 +34,9 @@ def cmd_garment(args: argparse.Namespace) -> int:
     print(f"  shape: {record['shape_prompt']!r}  texture: {record['texture_prompt']!r}  "
           f"category: {record['category'] or 'unknown'}")
     for attempt in record["attempts"]:
+        fit = attempt.get("fit")
         print(f"  attempt {attempt['attempt']}: pattern {attempt['pattern']}"
+              + (f", waistband let out {fit['band_cm']:.1f} -> {fit['target_cm']:.1f} cm" if fit else "")
               + (f", drape {attempt['drape']}" if "drape" in attempt else "")
               + (f" ({attempt['reason']})" if attempt.get("reason") and attempt.get("drape") != "ok" else ""))
     seconds = ", ".join(f"{s} {v['seconds']:.1f} s" for s, v in record["stages"].items() if v["seconds"] is not None)
@@ -65,5 +69,6 @@ def add_garment_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--device", default="auto", help="SewingGPT and texture model: auto, cpu or cuda")
     p.add_argument("--drape-device", help="cloth solver: cpu, cuda or cuda:N (default: CUDA when present)")
     p.add_argument("--threads", type=int, default=0, help="CPU threads for torch (0: torch's default)")
+    p.add_argument("--no-fit", action="store_true", help=FIT_HELP)
     p.set_defaults(func=cmd_garment)
     return p

@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 from dresscode.drape.config import DrapeConfig
 
 STAGES = ("pattern", "drape", "texture", "render")
+FIT_HELP = ("drape the pattern as drawn: do not let out a waistband shorter than the body's girth where it sits "
+            "(dresscode.garment.fit)")
 
 
 @dataclass(frozen=True)
@@ -25,6 +27,7 @@ class GarmentConfig:
     views: tuple[str, ...] = ("front", "left", "back")  # dresscode.render.scene.VIEWS names
     device: str = "auto"               # SewingGPT and the texture model
     drape_device: str | None = None    # the cloth solver (default: CUDA when present)
+    fit: bool = True                   # let a waistband shorter than the body out before the drape (garment.fit)
     stages: tuple[str, ...] = STAGES   # what runs: pattern always; render needs drape (and shows the maps if textured)
     drape: DrapeConfig = field(default_factory=DrapeConfig)
 

@@ -141,11 +141,13 @@ class GarmentMaker:
                     continue
                 entry.update(status="ok", reason=None)
                 pattern = item.pattern.with_(name=garment_id_from(out.name))  # names it in logs and the GLB
+                pattern, fit = self._fit(pattern)
                 outcome.category = str(read_attributes(pattern).as_dict().get("category") or "") or None
                 outcome.files["pattern"] = save_pattern(pattern, out / "pattern.json").name
                 outcome.files["svg"] = save_svg(pattern, out / "pattern.svg").name
+            fitted = {"fit": fit} if fit else {}
             if not drape:
-                outcome.attempts.append({"attempt": attempt + 1, "seed": draw_seed, "pattern": "valid"})
+                outcome.attempts.append({"attempt": attempt + 1, "seed": draw_seed, "pattern": "valid", **fitted})
                 return None
             with outcome.stage("drape") as entry:
                 # the solver's own retry (safer settings, several times the cost) only for the last pattern: a
@@ -153,7 +155,7 @@ class GarmentMaker:
                 result = drape_pattern(pattern, self.body, config=self.config.drape, device=self.config.drape_device,
                                        retry=attempt == self.config.attempts - 1)
                 stats = result.stats
-                outcome.attempts.append({"attempt": attempt + 1, "seed": draw_seed, "pattern": "valid",
+                outcome.attempts.append({"attempt": attempt + 1, "seed": draw_seed, "pattern": "valid", **fitted,
                                          "drape": "ok" if stats.ok else stats.reason, "reason": stats.message or None,
                                          "seconds": stats.seconds})
                 outcome.gates = stats.to_dict()
@@ -162,6 +164,24 @@ class GarmentMaker:
             if stats.ok:
                 break
         return result
+
+    def _fit(self, pattern):
+        """(pattern with its waistband let out to fit the body, the fit's record or None when nothing changed);
+        a fitted pattern that validation would reject is not used."""
+        from dresscode.garment.fit import fit_waistband
+        from dresscode.pattern.validate import find_problems
+
+        if not self.config.fit:
+            return pattern, None
+        drape = self.config.drape
+        fitted, fit = fit_waistband(pattern, self.body, thickness_m=drape.thickness + drape.body_margin)
+        if fit is None or fit.scale == 1.0:
+            return pattern, None
+        if find_problems(fitted, first_only=True):
+            log.info("%s: the waistband let out to %.1f cm fails validation: drawn as it was", pattern.name,
+                     fit.target_cm)
+            return pattern, None
+        return fitted, fit.as_dict()
 
     def _texture(self, fabric: str, seed: int, outcome: Outcome, out: Path):
         from dresscode.texture.export import write_material

@@ -19,7 +19,7 @@ import argparse
 from pathlib import Path
 
 from dresscode.errors import DressCodeError
-from dresscode.garment.config import STAGES
+from dresscode.garment.config import FIT_HELP, STAGES
 from dresscode.orchestrate import add_orchestrator_option, run
 from dresscode.sewinggpt.verify import ROUNDS_HELP
 
@@ -101,7 +101,7 @@ def garment_config(args: argparse.Namespace, stages: tuple[str, ...]):
         return GarmentConfig(attempts=args.attempts, candidates=args.candidates or GarmentConfig.candidates,
                              rounds=args.rounds or GarmentConfig.rounds, temperature=args.temperature,
                              top_p=args.top_p, guidance=args.guidance, stages=stages, texture_size=args.texture_size,
-                             preview_size=args.preview_size)
+                             preview_size=args.preview_size, fit=not args.no_fit)
     except ValueError as err:
         raise DressCodeError(str(err)) from None
 
@@ -178,6 +178,7 @@ def add_generate_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--preview-size", type=int, default=384, help="with render: px per view of preview.png "
                    "(default 384)")
     p.add_argument("--body", metavar="OBJ", help="with drape: body OBJ in metres (default: the parametric body)")
+    p.add_argument("--no-fit", action="store_true", help=FIT_HELP)
     add_orchestrator_option(p)
     p.set_defaults(func=cmd_generate)
     return p

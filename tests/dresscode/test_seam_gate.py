@@ -112,3 +112,14 @@ def test_gathered_waistband_dress_drapes_through_the_seam_gate(waistband_dress):
     assert (g.seam_allowance_mm[~waist] == 0).all()  # every other seam is plain
     assert s.ok, s.message
     assert s.seam_excess_mm <= s.seam_gap_mm and s.seam_excess_p95_mm <= config.max_seam_gap_p95_mm
+
+
+def test_an_open_seam_beside_stretched_cloth_is_called_too_small():
+    from dresscode.drape.quality import DrapeStats, FailureReason, describe
+
+    config = DrapeConfig()
+    stats = DrapeStats(seam_excess_mm=13.0, seam_excess_p95_mm=12.0, junction_excess_mm=9.0, gather_allowance_mm=0.0,
+                       seam_gap_mm=13.0, seam_gap_p95_mm=12.0, junction_gap_mm=9.0, max_stretch=0.87, p99_stretch=0.53)
+    assert "too small for the body" in describe(stats, config, FailureReason.SEAM_OPEN)
+    stats.p99_stretch = 0.05  # the cloth is slack: the seam is caught, not pulled apart
+    assert "too small" not in describe(stats, config, FailureReason.SEAM_OPEN)

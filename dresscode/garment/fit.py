@@ -1,0 +1,112 @@
+"""Fit a drawn pattern's waistband to the body it is draped on, before the drape.
+
+SewingGPT learned from garments cut for two bodies: the project's library for the project's body and
+the 2021 templates for their own, smaller one. A skirt drawn in the 2021 style keeps that body's band:
+60 cm around, against 81 cm at the default body's waist. Cotton does not stretch a third: the
+sewing cannot close the band's side seams (they stay about 13 mm apart while the cloth beside them is
+stretched past 50 %), and every draw of the prompt fails the same way. A tailor lets the band out; so
+does ``fit_waistband``: a ring of waistband panels (``Role.WAISTBAND`` of the attribute reader) shorter
+than the skin's girth where it sits (it cannot be worn without stretching) is widened along its
+length to that girth plus the cloth's thickness around and an ease (each band panel's horizontal axis,
+about its centre). Its side seams keep their lengths; the edge
+sewn to the skirt gets longer, so the skirt is gathered less. A band that already fits is left as it
+is (a loose band is a style), and so is every other panel.
+
+    fitted, fit = fit_waistband(pattern, body)
+    fit.as_dict()   # {"panels": [...], "band_cm": 60.0, "girth_cm": 84.1, "target_cm": 89.2, "scale": 1.49}
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from dresscode.body.mesh import Body
+from dresscode.garments import attribute_rules as rules
+from dresscode.pattern.core import Pattern
+
+__all__ = ["BandFit", "body_girth", "fit_waistband"]
+
+EASE_CM = 2.0        # girth a band keeps over the body (the library's waist ease)
+HEIGHTS = 5          # heights across the band at which band and body girths are compared
+
+
+@dataclass(frozen=True)
+class BandFit:
+    """What ``fit_waistband`` found and did (lengths in cm; ``scale`` 1.0: left as it was)."""
+
+    panels: tuple[str, ...]
+    band_cm: float      # the band's girth as drawn (its shortest across its height)
+    girth_cm: float     # the body's girth where the band sits (its largest across the band's height)
+    target_cm: float    # what the band needs: girth + the cloth's thickness around + ease
+    scale: float        # the band's panels were widened by this
+
+    def as_dict(self) -> dict:
+        out = asdict(self)
+        out["panels"] = list(self.panels)
+        return {k: round(v, 3) if isinstance(v, float) else v for k, v in out.items()}
+
+
+def body_girth(body: Body, y_cm: float) -> float:
+    """The torso's girth (cm) at height ``y_cm`` of the body frame: the perimeter of the convex hull
+    of the largest loop of the body's cross-section (cloth bridges the hollows; arms and hands that
+    reach this height are other, smaller loops). 0 where the plane misses the body."""
+    import trimesh
+    from scipy.spatial import ConvexHull
+
+    mesh = trimesh.Trimesh(vertices=body.vertices, faces=body.faces, process=False)
+    section = mesh.section(plane_origin=[0.0, y_cm / 100.0, 0.0], plane_normal=[0.0, 1.0, 0.0])
+    if section is None:
+        return 0.0
+    loops = [np.asarray(d)[:, [0, 2]] for d in section.discrete if len(d) >= 3]
+    if not loops:
+        return 0.0
+    torso = max(loops, key=lambda p: abs(_area(p)))
+    hull = torso[ConvexHull(torso).vertices]
+    return float(np.linalg.norm(hull - np.roll(hull, 1, axis=0), axis=1).sum() * 100.0)
+
+
+def _area(points: np.ndarray) -> float:
+    x, z = points[:, 0], points[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(z, 1)) - np.dot(z, np.roll(x, 1)))
+
+
+def fit_waistband(pattern: Pattern, body: Body, *, ease_cm: float = EASE_CM,
+                  thickness_m: float = 0.005) -> tuple[Pattern, BandFit | None]:
+    """``pattern`` with its waistband let out to fit ``body``, and what was done (None: no band).
+
+    thickness_m: how far the cloth's mid-surface sits off the skin (the drape's particle radius and
+    body margin): the band's girth there is 2 pi that much longer than the skin's."""
+    placed = rules.place_panels(pattern)
+    marks = rules.Landmarks.of(body.measurements)
+    roles = rules.panel_roles(placed, rules.stitch_neighbours(pattern), marks)
+    bands = [n for n, r in roles.items() if r is rules.Role.WAISTBAND]
+    if not bands:
+        return pattern, None
+    lo = max(placed[n].lo[1] for n in bands)
+    hi = min(placed[n].hi[1] for n in bands)
+    heights = np.linspace(lo, hi, HEIGHTS + 2)[1:-1] if hi > lo else np.array([lo])
+    band = min(rules.girth(placed, bands, h) for h in heights)
+    girth = max(body_girth(body, h) for h in heights)
+    target = girth + 2.0 * np.pi * thickness_m * 100.0 + ease_cm
+    scale = target / band if band > 0 and girth > 0 and band < girth else 1.0
+    fit = BandFit(panels=tuple(bands), band_cm=float(band), girth_cm=float(girth), target_cm=float(target),
+                  scale=float(scale))
+    if scale == 1.0:
+        return pattern, fit
+    panels = dict(pattern.panels)
+    for name in bands:
+        panels[name] = _widened(panels[name], scale)
+    return pattern.with_(panels=panels), fit
+
+
+def _widened(panel, scale: float):
+    """The panel stretched by ``scale`` along its local axis that lies most horizontal in the world,
+    about the centre of its outline on that axis (edge curvature is relative: it follows)."""
+    to_world, _, _ = rules._frame(tuple(panel.rotation))  # (2, 3): local x and y axes in the world
+    axis = 0 if abs(to_world[0, 1]) <= abs(to_world[1, 1]) else 1
+    v = np.asarray(panel.vertices, float)
+    centre = 0.5 * (v[:, axis].min() + v[:, axis].max())
+    v[:, axis] = centre + (v[:, axis] - centre) * scale
+    return panel.with_(vertices=tuple((float(x), float(y)) for x, y in v))
