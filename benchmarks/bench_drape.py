@@ -16,7 +16,8 @@ of the particles). Prints a per-category table and writes a JSON report.
 sampling, as ``dresscode garment`` draws them) from the prompts of ``benchmarks/generated_prompts.json``
 (three or more a category, in the captions' style and in free wording), each garment counted in its
 prompt's category, the first pattern only (no resampling): a pattern that decodes invalid is a failure of
-reason "pattern". With ``--out`` a contact sheet of front renders (``OUT/contact_sheet.png``) shows what each
+reason "pattern". As in the garment chain, a waistband shorter than the body is let out first
+(``dresscode.garment.fit``; ``--no-fit`` drapes the patterns as drawn). With ``--out`` a contact sheet of front renders (``OUT/contact_sheet.png``) shows what each
 verdict was given to.
 
 Kernels compile once (about a minute on an empty warp cache); a warm-up drape of the first garment
@@ -63,9 +64,11 @@ def generated_prompts(per_category: int, categories: set[str] | None = None) -> 
     return out
 
 
-def generated_items(out: Path, per_category: int, seed: int, categories: set[str] | None = None) -> list[DrapeItem]:
+def generated_items(out: Path, per_category: int, seed: int, categories: set[str] | None = None, *,
+                    fit: bool = True) -> list[DrapeItem]:
     """Draw the patterns (OUT/generated, resumable) and plan their drapes (OUT/drapes) by the manifest's ids,
-    each garment in its prompt's category."""
+    each garment in its prompt's category. ``fit``: as the garment chain does before its drape, a waistband
+    shorter than the body is let out (``dresscode.garment.fit``; the fitted specs in OUT/fitted)."""
     import pyarrow.parquet as pq
 
     from dresscode.generate.config import GenerateConfig
@@ -78,7 +81,28 @@ def generated_items(out: Path, per_category: int, seed: int, categories: set[str
                      GenerateConfig(seed=seed, candidates=4, rounds=2))
     rows = pq.read_table(library / "manifest.parquet", columns=["garment_id", "prompt_index"]).to_pylist()
     category = {r["garment_id"]: wanted[r["prompt_index"]][0] for r in rows}
-    return [replace(i, category=category[i.garment_id]) for i in plan_items(str(library), out / "drapes")]
+    items = [replace(i, category=category[i.garment_id]) for i in plan_items(str(library), out / "drapes")]
+    return [fitted(i, out / "fitted") for i in items] if fit else items
+
+
+def fitted(item: DrapeItem, folder: Path) -> DrapeItem:
+    """The item with its pattern's waistband let out to the default body (the garment chain's fit), or as it is."""
+    import hashlib
+
+    from dresscode.body import default_body
+    from dresscode.data.atomic import atomic_write_text
+    from dresscode.garment.fit import fit_waistband
+    from dresscode.pattern.spec import dumps_pattern, load_pattern
+
+    config = DrapeConfig()
+    pattern, fit = fit_waistband(load_pattern(item.spec_path), default_body(),
+                                 thickness_m=config.thickness + config.body_margin)
+    if fit is None or fit.scale == 1.0:
+        return item
+    text = dumps_pattern(pattern)
+    path = folder / f"{item.garment_id}.json"
+    atomic_write_text(path, text)
+    return replace(item, spec_path=str(path), spec_sha256=hashlib.sha256(text.encode()).hexdigest())
 
 
 def contact_sheet(rows: list[dict], path: Path, size: int = 192) -> Path:
@@ -209,6 +233,8 @@ def main() -> int:
     ap.add_argument("--rows", type=Path, help="append each finished garment's row to this JSONL file")
     ap.add_argument("--categories", help="comma-separated categories to drape (default: all)")
     ap.add_argument("--resume", action="store_true", help="keep the rows already in --rows; drape only the rest")
+    ap.add_argument("--no-fit", action="store_true", help="with --generated: drape the patterns as drawn, "
+                    "without the garment chain's waistband fit")
     ap.add_argument("--skip-baseline", action="store_true", help="skip the coarse baseline pass (default: run it)")
     args = ap.parse_args()
     config = replace(DrapeConfig(), edge_cm=args.edge_cm)
@@ -216,7 +242,7 @@ def main() -> int:
         out = args.out or Path(tmp)
         wanted = set(args.categories.split(",")) if args.categories else None
         if args.generated:
-            items = generated_items(out, args.generated, args.seed, wanted)
+            items = generated_items(out, args.generated, args.seed, wanted, fit=not args.no_fit)
         else:
             items = plan_items("library", out, per_category=args.per_category, seed=args.seed)
             items = [i for i in items if not wanted or i.category in wanted]

@@ -10,10 +10,12 @@ folder gets ``diffuse.png``, ``normal.png`` and ``roughness.png`` beside the OBJ
 own files: ``read_material(folder)`` reads them back), named by the MTL: ``map_Kd``, ``norm`` and
 ``map_Bump`` (the normal map), ``map_Pr``.
 
-Scale. A material is one tile with no size of its own; the UVs give it one. u, v = panel-local cm
-from the panel's lower-left corner / ``tile_cm``: one tile covers ``tile_cm`` x ``tile_cm`` cm of
-fabric on every panel (default: the drape's ``uv_tile_cm``, 25 cm, the UVs as meshed), the image's
-x along the panel's +x and its top row towards the panel's top (+v, the normal map's +Y).
+Scale. u, v = panel-local cm from the panel's lower-left corner / ``tile_cm``: one tile covers
+``tile_cm`` x ``tile_cm`` cm of fabric on every panel, the image's x along the panel's +x and its top
+row towards the panel's top (+v, the normal map's +Y). By default a material's tile is its own size
+(``MaterialMaps.tile_cm``: the map's pixels at the fabric scale the maps are drawn at, 512 px = 25 cm),
+so the print has one scale whatever the map's resolution; without a material the UVs are as meshed
+(the drape's ``uv_tile_cm``).
 
 Geometry. The panels' vertices stay apart (UVs are per panel), with normals computed on the welded
 mesh so that seams shade smoothly. Metres, y up, +z front (glTF's own convention). The body is a
@@ -296,11 +298,13 @@ def write_garment(result, out: str | os.PathLike, *, body=True, material=None,
     """Write DIR/garment.glb, garment.obj + garment.mtl, stats.json; with ``material`` (a
     ``MaterialMaps`` or a material folder) also diffuse.png, normal.png, roughness.png; with ``body``
     (and a body on the result) the GLB's ``body`` node and body.obj. ``tile_cm``: fabric per texture
-    tile (None: the drape's ``uv_tile_cm``). ``stats``: more fields for stats.json, written last, once
+    tile (None: the material's own, ``MaterialMaps.tile_cm``). ``stats``: more fields for stats.json, written last, once
     (a reader that finds stats.json finds the other files complete).
 
     Returns the paths by name: glb, obj, mtl, stats (, diffuse, normal, roughness) (, body)."""
     material = None if material is None else as_material(material)  # a folder is read once
+    if tile_cm is None and material is not None:
+        tile_cm = material.tile_cm
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     mesh = garment_trimesh(result, material=material, tile_cm=tile_cm)

@@ -1,16 +1,17 @@
 """Fit a drawn pattern's waistband to the body it is draped on, before the drape.
 
-SewingGPT learned from garments cut for two bodies: the project's library for the project's body and
-the 2021 templates for their own, smaller one. A skirt drawn in the 2021 style keeps that body's band:
-60 cm around, against 81 cm at the default body's waist. Cotton does not stretch a third: the
-sewing cannot close the band's side seams (they stay about 13 mm apart while the cloth beside them is
+SewingGPT learned the 2021 templates among its garments, and their waistband skirt has a 60 cm band
+(the template's default) for a body of about 81 cm at the waist, the project's body's girth too: the
+2021 data let the band stretch a third. Cotton does not. A skirt drawn in that style keeps the band:
+the sewing cannot close its side seams (they stay about 13 mm apart while the cloth beside them is
 stretched past 50 %), and every draw of the prompt fails the same way. A tailor lets the band out; so
 does ``fit_waistband``: a ring of waistband panels (``Role.WAISTBAND`` of the attribute reader) shorter
 than the skin's girth where it sits (it cannot be worn without stretching) is widened along its
-length to that girth plus the cloth's thickness around and an ease (each band panel's horizontal axis,
-about its centre). Its side seams keep their lengths; the edge
-sewn to the skirt gets longer, so the skirt is gathered less. A band that already fits is left as it
-is (a loose band is a style), and so is every other panel.
+length to that girth plus the cloth's thickness around and an ease (each band panel's horizontal
+axis, about its centre). Its side seams keep their lengths; the edge sewn to the skirt gets longer,
+so the skirt is gathered less. A band that already fits is left as it is (a loose band is a style),
+and so is every other panel. (Other garments drawn too small for the body, such as some jumpsuits,
+need the whole pattern graded: the made-to-measure work, not this.)
 
     fitted, fit = fit_waistband(pattern, body)
     fit.as_dict()   # {"panels": [...], "band_cm": 60.0, "girth_cm": 84.1, "target_cm": 89.2, "scale": 1.49}

@@ -24,6 +24,12 @@ class TextureError(DressCodeError, ValueError):
     """Bad texture input: wrong map shape, a missing map file, an unknown material family."""
 
 
+# The fabric one pixel of a map covers. The procedural library draws its threads 2-6 px wide and its
+# prints in pixels, whatever the map's size, and the texture model learned that scale: a 512 px map
+# is 25 cm of fabric (threads of 0.1-0.3 mm), a 256 px one 12.5 cm of the same fabric. So the tile's
+# size on the garment follows the map's pixels, and a smaller map repeats more, at the same scale.
+CM_PER_PX = 25.0 / 512
+
 MAP_CHANNELS = {"diffuse": 3, "normal": 3, "roughness": 1, "height": 1}
 ARRAY_CHANNELS = 8   # diffuse(3) normal(3) roughness(1) height(1): the training pool layout
 
@@ -54,6 +60,13 @@ class MaterialMaps:
     @property
     def size(self) -> tuple[int, int]:
         return self.diffuse.shape[:2]
+
+    @property
+    def tile_cm(self) -> float:
+        """Fabric (cm) one tile covers across: ``meta["tile_cm"]`` where the source says (a scanned
+        material), else the map's width at ``CM_PER_PX``."""
+        given = self.meta.get("tile_cm") if isinstance(self.meta, dict) else None
+        return float(given) if given else self.size[1] * CM_PER_PX
 
     def to_array(self) -> np.ndarray:
         """(8, H, W) float32: diffuse, normal, roughness, height (recovered from the normal if absent)."""

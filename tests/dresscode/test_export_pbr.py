@@ -106,7 +106,7 @@ def test_glb_has_a_white_factor_and_three_embedded_maps_with_repeat_samplers(fla
 
 
 def test_trimesh_reads_the_material_back_and_the_uvs_keep_the_tile_scale(flat_tee, gingham, tmp_path):
-    write_garment(flat_tee, tmp_path / "as_meshed", material=gingham, body=False)
+    write_garment(flat_tee, tmp_path / "as_meshed", material=gingham, body=False, tile_cm=flat_tee.config.uv_tile_cm)
     write_garment(flat_tee, tmp_path / "ten_cm", material=gingham, body=False, tile_cm=10.0)
     scene = trimesh.load(tmp_path / "as_meshed" / "garment.glb", force="scene", process=False)
     assert list(scene.geometry) == ["tshirt"]
@@ -122,6 +122,19 @@ def test_trimesh_reads_the_material_back_and_the_uvs_keep_the_tile_scale(flat_te
     panel = g.vertex_panel == 0
     span_cm = np.ptp(g.rest[panel], axis=0)
     assert np.allclose(np.ptp(ten.visual.uv[panel], axis=0), span_cm / 10.0, atol=1e-5)  # one tile per 10 cm
+
+
+def test_a_map_has_one_fabric_scale_whatever_its_resolution(flat_tee, tmp_path):
+    from dresscode.texture.maps import CM_PER_PX
+
+    g, panel = flat_tee.garment, flat_tee.garment.vertex_panel == 0
+    span_cm = np.ptp(g.rest[panel], axis=0)
+    for size in (64, 128):  # twice the pixels: twice the fabric per tile, the same threads per cm
+        maps = sample_material(3, size, family="gingham", colour="red")
+        assert maps.tile_cm == pytest.approx(size * CM_PER_PX)
+        write_garment(flat_tee, tmp_path / str(size), material=maps, body=False)
+        uv = trimesh.load(tmp_path / str(size) / "garment.glb", force="mesh", process=False).visual.uv
+        assert np.allclose(np.ptp(uv[panel], axis=0) * size, span_cm / CM_PER_PX, rtol=1e-5)  # pixels per cm fixed
 
 
 def test_a_material_folder_is_accepted_and_its_maps_land_beside_the_obj(flat_tee, gingham, tmp_path):
