@@ -63,6 +63,7 @@ class DrapeStats:
     layer_inside_share: float = 0.0           # share of particles behind an inner garment (layering)
     self_collisions: int = -1                 # intersecting non-adjacent triangle pairs
     drop_mm: float = float("nan")             # how far the garment's top (95th percentile of height) sank after the weld
+    sew_p99_stretch: float = float("nan")     # p99 edge stretch in the panels when the sewing stopped (before the weld)
     max_stretch: float = float("nan")         # max over edges of length / flat length - 1
     p99_stretch: float = float("nan")
     finite: bool = True
@@ -161,9 +162,9 @@ def describe(stats: DrapeStats, config, reason: FailureReason) -> str:
         FailureReason.SLIPPED: f"the garment's top sank {stats.drop_mm:.0f} mm (max {config.max_drop_mm:.0f} mm)",
     }
     line = text.get(reason, reason.value)
-    if reason is FailureReason.SEAM_OPEN and stats.p99_stretch > config.max_p99_stretch:
-        line += (f"; the cloth is stretched {stats.p99_stretch:.0%} (p99, max {stats.max_stretch:.0%}) with the seam "
-                 "still open: the garment is too small for the body there")
+    if reason is FailureReason.SEAM_OPEN and stats.sew_p99_stretch > config.max_p99_stretch:
+        line += (f"; the panels are stretched {stats.sew_p99_stretch:.0%} (p99, before the weld) with the seam still "
+                 "open: the garment is too small for the body")
     return line
 
 

@@ -140,6 +140,7 @@ def drape_garment(garment: GarmentMesh, colliders: Sequence[Collider], config: D
     x_sewn = _sew(garment, config, colliders, device, stats)
     t1 = time.perf_counter()
     measure_seams(garment, x_sewn, stats)
+    stats.sew_p99_stretch = float(np.percentile(q.edge_stretch(x_sewn, garment.edges, garment.edge_rest_lengths), 99))
     count = garment.particle_count
     start = np.zeros((count, 3))  # each welded particle starts at the mean of the vertices it merges
     np.add.at(start, garment.weld, x_sewn)

@@ -62,6 +62,10 @@ def _warp():
             import newton  # noqa: F401
         except ImportError as err:  # pragma: no cover - depends on the environment
             raise ImportError("draping needs warp-lang and newton: pip install 'dresscode[gpu]'") from err
+        # compiled kernels are kept between runs: in $DRESSCODE_KERNEL_CACHE when set, else warp's own
+        # cache ($WARP_CACHE_PATH, default ~/.cache/warp/VERSION); an empty one costs a minute or more
+        if os.environ.get("DRESSCODE_KERNEL_CACHE"):
+            wp.config.kernel_cache_dir = os.environ["DRESSCODE_KERNEL_CACHE"]
         # module loads and compiles are info messages: a drape prints its own progress and verdict
         if hasattr(wp.config, "log_level"):  # warp >= 1.20; older releases had a quiet flag
             wp.config.log_level = wp.LOG_WARNING

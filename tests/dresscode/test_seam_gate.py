@@ -119,7 +119,7 @@ def test_an_open_seam_beside_stretched_cloth_is_called_too_small():
 
     config = DrapeConfig()
     stats = DrapeStats(seam_excess_mm=13.0, seam_excess_p95_mm=12.0, junction_excess_mm=9.0, gather_allowance_mm=0.0,
-                       seam_gap_mm=13.0, seam_gap_p95_mm=12.0, junction_gap_mm=9.0, max_stretch=0.87, p99_stretch=0.53)
+                       seam_gap_mm=13.0, seam_gap_p95_mm=12.0, junction_gap_mm=9.0, sew_p99_stretch=0.45)
     assert "too small for the body" in describe(stats, config, FailureReason.SEAM_OPEN)
-    stats.p99_stretch = 0.05  # the cloth is slack: the seam is caught, not pulled apart
+    stats.sew_p99_stretch = 0.05  # the cloth is slack: the seam is caught, not pulled apart
     assert "too small" not in describe(stats, config, FailureReason.SEAM_OPEN)

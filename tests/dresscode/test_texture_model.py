@@ -108,6 +108,18 @@ def test_bfloat16_generation_makes_what_float32_makes_and_a_bad_precision_is_ref
         generate(tiny_model, text, ["x"], precision="half", **kwargs)
 
 
+def test_dpm_solver_follows_the_same_schedule_and_an_unknown_solver_is_refused(tiny_model, text):
+    kwargs = {"size": 32, "seed": 5}
+    ddim = generate(tiny_model, text, ["navy stripes"], steps=40, **kwargs)[0]
+    dpm = generate(tiny_model, text, ["navy stripes"], steps=12, solver="dpm++", **kwargs)[0]
+    one = generate(tiny_model, text, ["navy stripes"], steps=1, **kwargs)[0]  # one step: far from converged
+    assert dpm.meta["solver"] == "dpm++" and ddim.meta["solver"] == "ddim"
+    # the second-order solver at 12 steps lands nearer 40 DDIM steps than a single step does
+    assert np.abs(dpm.diffuse - ddim.diffuse).mean() < np.abs(one.diffuse - ddim.diffuse).mean()
+    with pytest.raises(ValueError, match="unknown texture solver"):
+        generate(tiny_model, text, ["x"], steps=2, solver="euler", **kwargs)
+
+
 def test_auto_precision_is_bfloat16_only_on_a_cpu_that_computes_it():
     cpu = torch.device("cpu")
     assert resolve_precision(cpu) == ("bfloat16" if native_bfloat16(cpu) else "float32")

@@ -219,10 +219,19 @@ class TextureModel:
     def noise_scheduler(self):
         return import_diffusers().DDPMScheduler.from_config(self.scheduler_config)
 
-    def sampler(self):
-        """A DDIM scheduler on the training schedule (trailing spacing: the last step reaches t = T - 1)."""
-        return import_diffusers().DDIMScheduler.from_config(self.scheduler_config, timestep_spacing="trailing",
-                                                            set_alpha_to_one=False, clip_sample=False)
+    def sampler(self, solver: str = "ddim"):
+        """A sampling scheduler on the training schedule (trailing spacing: the first step starts at
+        t = T - 1): ``"ddim"`` (first order, the model's default) or ``"dpm++"`` (DPM-Solver++ 2M,
+        second order: the same quality in fewer steps, as ``benchmarks/bench_texture.py --solvers`` measures)."""
+        diffusers = import_diffusers()
+        if solver == "ddim":
+            return diffusers.DDIMScheduler.from_config(self.scheduler_config, timestep_spacing="trailing",
+                                                       set_alpha_to_one=False, clip_sample=False)
+        if solver == "dpm++":
+            return diffusers.DPMSolverMultistepScheduler.from_config(
+                self.scheduler_config, algorithm_type="dpmsolver++", solver_order=2, timestep_spacing="trailing",
+                lower_order_final=True)
+        raise ValueError(f"unknown texture solver {solver!r}: ddim or dpm++")
 
     # -- latents <-> maps ------------------------------------------------------------------------
     def encode(self, diffuse: torch.Tensor, *, sample: bool = False, generator=None) -> torch.Tensor:

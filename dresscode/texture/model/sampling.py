@@ -42,15 +42,16 @@ def _states(conditioner, prompts: Sequence[str]) -> tuple[torch.Tensor, torch.Te
 @torch.no_grad()
 def denoise(model, conditioner, prompts: Sequence[str], latents: torch.Tensor, *, steps: int, guidance: float,
             start: int = 0, known: torch.Tensor | None = None, free: torch.Tensor | None = None,
-            generator: torch.Generator | None = None) -> torch.Tensor:
-    """Run DDIM steps ``start`` .. ``steps`` - 1 on ``latents`` (B, C, h, w) with guidance.
+            generator: torch.Generator | None = None, solver: str = "ddim") -> torch.Tensor:
+    """Run sampler steps ``start`` .. ``steps`` - 1 on ``latents`` (B, C, h, w) with guidance
+    (``solver``: ``TextureModel.sampler``'s, DDIM by default).
 
     known / free: inpainting. ``known`` (B, C, h, w) clean latents of the original, ``free``
     (B, 1, h, w) 1 where new content is generated; elsewhere the latent follows ``known`` noised to
     the current level.
     """
     device = latents.device
-    sampler = model.sampler()
+    sampler = model.sampler(solver)
     sampler.set_timesteps(steps, device=device)
     timesteps = sampler.timesteps[start:]
     states, mask = _states(conditioner, prompts)
@@ -139,8 +140,8 @@ def autocast(device: torch.device, precision: str):
 @torch.no_grad()
 def generate(model, conditioner, prompts: Sequence[str], *, size: int | tuple[int, int] = 512, steps: int | None = None,
              guidance: float | None = None, seed: int = 0, batch_size: int = 4,
-             precision: str = "float32") -> list[MaterialMaps]:
-    """One tileable material per prompt (``precision``: see ``autocast``)."""
+             precision: str = "float32", solver: str = "ddim") -> list[MaterialMaps]:
+    """One tileable material per prompt (``precision``: see ``autocast``; ``solver``: ddim or dpm++)."""
     size = (size, size) if isinstance(size, int) else tuple(size)
     _check_size(model, size)
     steps, guidance = steps or model.config.sample_steps, model.config.guidance if guidance is None else guidance
@@ -152,10 +153,11 @@ def generate(model, conditioner, prompts: Sequence[str], *, size: int | tuple[in
         latents = _noise(model, len(chunk), size, generator)
         latents = latents * model.sampler().init_noise_sigma
         with autocast(model.device, precision):
-            latents = denoise(model, conditioner, chunk, latents, steps=steps, guidance=guidance, generator=generator)
+            latents = denoise(model, conditioner, chunk, latents, steps=steps, guidance=guidance, generator=generator,
+                              solver=solver)
             decoded = model.decode(latents)
         out += to_materials(decoded, chunk, meta={"seed": seed + start, "steps": steps, "guidance": guidance,
-                                                  "size": list(size), "precision": precision})
+                                                  "solver": solver, "size": list(size), "precision": precision})
     return out
 
 
