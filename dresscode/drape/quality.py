@@ -31,6 +31,7 @@ class FailureReason(str, Enum):
     STRETCH = "stretch"              # an edge stretched past the bound (torn or caught)
     SELF_COLLISION = "self_collision"  # too many intersecting triangle pairs
     SLIPPED = "slipped"              # the garment slid down the body (a skirt off the hips)
+    HANG = "hang"                    # the hem is far above where the cloth hangs (rode up, sticks out)
     SOLVER = "solver"                # the simulation raised
 
 
@@ -62,6 +63,7 @@ class DrapeStats:
     max_depth_mm: float = float("nan")        # deepest vertex inside the body
     layer_inside_share: float = 0.0           # share of particles behind an inner garment (layering)
     self_collisions: int = -1                 # intersecting non-adjacent triangle pairs
+    hang_p10: float = float("nan")            # 10th percentile of the hem's hang ratio (dresscode.drape.hang)
     drop_mm: float = float("nan")             # how far the garment's top (95th percentile of height) sank after the weld
     sew_p99_stretch: float = float("nan")     # p99 edge stretch in the panels when the sewing stopped (before the weld)
     max_stretch: float = float("nan")         # max over edges of length / flat length - 1
@@ -160,6 +162,8 @@ def describe(stats: DrapeStats, config, reason: FailureReason) -> str:
                                 f"(bounds {config.max_stretch:.0%}, {config.max_p99_stretch:.0%})"),
         FailureReason.SELF_COLLISION: f"{stats.self_collisions} self-intersecting triangle pairs",
         FailureReason.SLIPPED: f"the garment's top sank {stats.drop_mm:.0f} mm (max {config.max_drop_mm:.0f} mm)",
+        FailureReason.HANG: (f"the hem comes down {stats.hang_p10:.0%} of the length it hangs (p10, min "
+                             f"{config.min_hang_ratio:.0%}): it rode up or sticks out"),
     }
     line = text.get(reason, reason.value)
     if reason is FailureReason.SEAM_OPEN and stats.sew_p99_stretch > config.max_p99_stretch:
@@ -192,4 +196,6 @@ def classify(stats: DrapeStats, config) -> FailureReason | None:
         return FailureReason.SELF_COLLISION
     if not (stats.drop_mm <= config.max_drop_mm):
         return FailureReason.SLIPPED
+    if stats.hang_p10 < config.min_hang_ratio:  # NaN (no hanging panel): nothing to judge
+        return FailureReason.HANG
     return None

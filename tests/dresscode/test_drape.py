@@ -364,3 +364,29 @@ def test_cli_drapes_one_pattern_without_orchestrator(shared_data, tmp_path):
     bad = parser.parse_args(["drape", str(tmp_path / "missing.json"), "--out", str(tmp_path), "--no-orchestrator"])
     with pytest.raises(DressCodeError, match="missing.json"):
         bad.func(bad)
+
+
+def test_the_hang_gate_passes_a_hanging_tee_and_fails_one_that_rode_up(draped_tee, library_patterns):
+    from dataclasses import replace
+
+    from dresscode.drape.hang import hang_ratios, hanging_panels
+    from dresscode.drape.quality import FailureReason, classify, describe
+
+    r, pattern = draped_tee, library_patterns["tshirt"]
+    g, config = r.garment, r.config
+    hanging = hanging_panels(pattern)
+    assert hanging and not any("sleeve" in name for name in hanging)  # the front and back hang; sleeves lie across
+    assert config.min_hang_ratio < r.stats.hang_p10 <= 1.05 and classify(r.stats, config) is None
+    # the same drape with the bodice ridden up: every point of it at 40% of its drop below the top
+    verts = r.vertices.copy()
+    for i, name in enumerate(g.panel_names):
+        if name in hanging:
+            idx = np.nonzero(g.vertex_panel == i)[0]
+            top = verts[idx, 1].max()
+            verts[idx, 1] = top - 0.4 * (top - verts[idx, 1])
+    ratios = hang_ratios(g, verts, hanging)
+    assert np.allclose(np.percentile(ratios, 10), 0.4 * np.percentile(hang_ratios(g, r.vertices, hanging), 10))
+    rode_up = replace(r.stats, hang_p10=float(np.percentile(ratios, 10)))
+    assert classify(rode_up, config) is FailureReason.HANG
+    assert "rode up" in describe(rode_up, config, FailureReason.HANG)
+    assert hang_ratios(g, r.vertices, ()).size == 0  # no hanging panel (a lone sleeve): nothing to judge
