@@ -142,8 +142,10 @@ def count_triangle_intersections(
     points: wp.array[wp.vec3],
     faces: wp.array[wp.vec3i],
     count: wp.array[int],
+    hits: wp.array[int],
 ):
-    """Triangle pairs (i < j) that share no vertex and intersect: the self-collision count."""
+    """Triangle pairs (i < j) that share no vertex and intersect: the self-collision count, and per
+    triangle the number of pairs it is in (``hits``: where the intersections are)."""
     tid = wp.tid()
     f = faces[tid]
     a, b, c = points[f[0]], points[f[1]], points[f[2]]
@@ -157,3 +159,5 @@ def count_triangle_intersections(
             if not shares_vertex(f, g):
                 if wp.intersect_tri_tri(a, b, c, points[g[0]], points[g[1]], points[g[2]]) != 0:
                     wp.atomic_add(count, 0, 1)
+                    wp.atomic_add(hits, tid, 1)
+                    wp.atomic_add(hits, j, 1)

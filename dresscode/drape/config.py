@@ -82,6 +82,8 @@ class DrapeConfig:
     max_p99_stretch: float = 0.20        # 99th percentile of edge stretch (0.2 = 20 % past the flat length)
     max_stretch: float = 0.60            # largest edge stretch: past this the cloth is torn or caught
     max_self_collisions: int = 300       # GarmentCode's self-collision budget (triangle pairs)
+    knot_radius_cm: float = 5.0          # the knot gate's disc: no more intersecting triangles within it than two
+                                         # layers of the disc hold (quality.knot_bound: 90 at 2 cm edges)
     min_hang_ratio: float = 0.5          # the hem comes down at least this share of the length it hangs (p10;
                                          # 1 straight, 0.87 a 30-degree flare; dresscode.drape.hang)
     max_drop_mm: float = 80.0            # the garment's top may sink this far after the weld (else it slipped)

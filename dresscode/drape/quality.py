@@ -16,7 +16,8 @@ import numpy as np
 from dresscode.errors import DressCodeError
 
 __all__ = ["DrapeError", "DrapeStats", "FailureReason", "classify", "count_self_intersections", "describe",
-           "edge_stretch", "gather_allowance", "seams_open", "signed_distances"]
+           "edge_stretch", "gather_allowance", "knot_bound", "knot_density", "seams_open", "self_intersections",
+           "signed_distances"]
 
 
 class FailureReason(str, Enum):
@@ -30,6 +31,7 @@ class FailureReason(str, Enum):
     PENETRATION = "penetration"      # too many vertices inside the body
     STRETCH = "stretch"              # an edge stretched past the bound (torn or caught)
     SELF_COLLISION = "self_collision"  # too many intersecting triangle pairs
+    KNOT = "knot"                    # intersecting cloth crowded into one place (a crumpled knot)
     SLIPPED = "slipped"              # the garment slid down the body (a skirt off the hips)
     HANG = "hang"                    # the hem is far above where the cloth hangs (rode up, sticks out)
     SOLVER = "solver"                # the simulation raised
@@ -63,6 +65,7 @@ class DrapeStats:
     max_depth_mm: float = float("nan")        # deepest vertex inside the body
     layer_inside_share: float = 0.0           # share of particles behind an inner garment (layering)
     self_collisions: int = -1                 # intersecting non-adjacent triangle pairs
+    knot_triangles: int = -1                  # most intersecting triangles within knot_radius_cm of one (knot_density)
     hang_p10: float = float("nan")            # 10th percentile of the hem's hang ratio (dresscode.drape.hang)
     drop_mm: float = float("nan")             # how far the garment's top (95th percentile of height) sank after the weld
     sew_p99_stretch: float = float("nan")     # p99 edge stretch in the panels when the sewing stopped (before the weld)
@@ -131,6 +134,11 @@ def signed_distances(points: np.ndarray, collider, *, device: str = "cpu", max_d
 
 def count_self_intersections(points: np.ndarray, faces: np.ndarray, *, device: str = "cpu") -> int:
     """Pairs of triangles (m, 3) over points (n, 3) that share no vertex and intersect."""
+    return self_intersections(points, faces, device=device)[0]
+
+
+def self_intersections(points: np.ndarray, faces: np.ndarray, *, device: str = "cpu") -> tuple[int, np.ndarray]:
+    """(pairs of triangles that share no vertex and intersect, (m,) bool: the triangles in one or more)."""
     import warp as wp
 
     from dresscode.drape import cloth_kernels as k
@@ -139,8 +147,30 @@ def count_self_intersections(points: np.ndarray, faces: np.ndarray, *, device: s
     mesh = wp.Mesh(points=pts, indices=wp.array(faces.astype(np.int32).ravel(), dtype=int, device=device))
     tri = wp.array(faces.astype(np.int32), dtype=wp.vec3i, device=device)
     count = wp.zeros(1, dtype=int, device=device)
-    wp.launch(k.count_triangle_intersections, dim=len(faces), inputs=[mesh.id, pts, tri, count], device=device)
-    return int(count.numpy()[0])
+    hits = wp.zeros(len(faces), dtype=int, device=device)
+    wp.launch(k.count_triangle_intersections, dim=len(faces), inputs=[mesh.id, pts, tri, count, hits], device=device)
+    return int(count.numpy()[0]), hits.numpy() > 0
+
+
+def knot_density(points: np.ndarray, faces: np.ndarray, hit: np.ndarray, radius_m: float) -> int:
+    """The most intersecting triangles (``hit``, from ``self_intersections``) whose centroids lie
+    within ``radius_m`` of one of them: how much cloth passes through cloth in one place."""
+    if not hit.any():
+        return 0
+    from scipy.spatial import cKDTree
+
+    centroids = np.asarray(points, float)[faces[hit]].mean(axis=1)
+    tree = cKDTree(centroids)
+    return int(max(len(n) for n in tree.query_ball_point(centroids, radius_m)))
+
+
+def knot_bound(edge_cm: float, radius_cm: float) -> int:
+    """Twice the triangles of one layer of cloth in a disc of ``radius_cm`` at the mesh's ``edge_cm``
+    (equilateral triangles, area sqrt(3) / 4 e^2): 90 at 2 cm edges and 5 cm. Two layers cross along a
+    line, which marks the triangles of both along it: about 2 x 2 x (2 r / e) = 20 for one fold across
+    the disc. As many marked triangles as two whole layers of the disc hold takes cloth folded through
+    itself again and again in one place: a knot."""
+    return int(2 * np.pi * radius_cm ** 2 / (np.sqrt(3.0) / 4.0 * edge_cm ** 2))
 
 
 def describe(stats: DrapeStats, config, reason: FailureReason) -> str:
@@ -161,6 +191,9 @@ def describe(stats: DrapeStats, config, reason: FailureReason) -> str:
         FailureReason.STRETCH: (f"edge stretch max {stats.max_stretch:.0%}, p99 {stats.p99_stretch:.0%} "
                                 f"(bounds {config.max_stretch:.0%}, {config.max_p99_stretch:.0%})"),
         FailureReason.SELF_COLLISION: f"{stats.self_collisions} self-intersecting triangle pairs",
+        FailureReason.KNOT: (f"{stats.knot_triangles} intersecting triangles within {config.knot_radius_cm:g} cm of one "
+                             f"(max {knot_bound(config.edge_cm, config.knot_radius_cm)}): the cloth is crumpled into a "
+                             "knot"),
         FailureReason.SLIPPED: f"the garment's top sank {stats.drop_mm:.0f} mm (max {config.max_drop_mm:.0f} mm)",
         FailureReason.HANG: (f"the hem comes down {stats.hang_p10:.0%} of the length it hangs (p10, min "
                              f"{config.min_hang_ratio:.0%}): it rode up or sticks out"),
@@ -194,6 +227,8 @@ def classify(stats: DrapeStats, config) -> FailureReason | None:
         return FailureReason.STRETCH
     if stats.self_collisions > config.max_self_collisions:
         return FailureReason.SELF_COLLISION
+    if stats.knot_triangles > knot_bound(config.edge_cm, config.knot_radius_cm):
+        return FailureReason.KNOT
     if not (stats.drop_mm <= config.max_drop_mm):
         return FailureReason.SLIPPED
     if stats.hang_p10 < config.min_hang_ratio:  # NaN (no hanging panel): nothing to judge

@@ -213,7 +213,8 @@ def measure(garment: GarmentMesh, particles: np.ndarray, body_collider: Collider
         depth = -q.signed_distances(particles, body_collider, device=device)
         stats.inside_share = float((depth > config.inside_depth_mm * 1e-3).mean())
         stats.max_depth_mm = float(max(depth.max(), 0.0) * 1e3)
-    stats.self_collisions = q.count_self_intersections(particles, garment.welded_faces, device=device)
+    stats.self_collisions, hit = q.self_intersections(particles, garment.welded_faces, device=device)
+    stats.knot_triangles = q.knot_density(particles, garment.welded_faces, hit, config.knot_radius_cm / 100.0)
     stats.layer_inside_share = layer_inside_share(particles, layers, depth=config.inside_depth_mm * 1e-3, device=device)
     return stats
 

@@ -390,3 +390,50 @@ def test_the_hang_gate_passes_a_hanging_tee_and_fails_one_that_rode_up(draped_te
     assert classify(rode_up, config) is FailureReason.HANG
     assert "rode up" in describe(rode_up, config, FailureReason.HANG)
     assert hang_ratios(g, r.vertices, ()).size == 0  # no hanging panel (a lone sleeve): nothing to judge
+
+
+def _sheet(angle_deg: float, offset_m: float, size_m: float = 0.1, step_m: float = 0.02):
+    """A square sheet of 2 cm triangles through (0, offset, 0), tilted about x by angle_deg: (points, faces)."""
+    n = int(round(size_m / step_m)) + 1
+    u, w = np.meshgrid(np.linspace(-size_m / 2, size_m / 2, n), np.linspace(-size_m / 2, size_m / 2, n))
+    t = np.radians(angle_deg)
+    pts = np.stack([u.ravel(), offset_m + w.ravel() * np.sin(t), w.ravel() * np.cos(t)], axis=1)
+    i = np.arange(n * n).reshape(n, n)
+    a, b, c, d = i[:-1, :-1].ravel(), i[:-1, 1:].ravel(), i[1:, :-1].ravel(), i[1:, 1:].ravel()
+    return pts, np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
+
+
+def _sheets(specs):
+    points, faces = [], []
+    for angle, offset in specs:
+        p, f = _sheet(angle, offset)
+        faces.append(f + sum(len(q) for q in points))
+        points.append(p)
+    return np.concatenate(points), np.concatenate(faces)
+
+
+def test_the_knot_gate_fails_cloth_folded_through_itself_and_passes_touching_layers(draped_tee):
+    from dataclasses import replace
+
+    from dresscode.drape.quality import FailureReason, classify, describe, knot_bound, knot_density, self_intersections
+
+    config = DrapeConfig()  # the sheets are meshed at its 2 cm
+    bound = knot_bound(config.edge_cm, config.knot_radius_cm)
+    assert bound == 90  # two layers of a 5 cm disc of 2 cm triangles
+    radius = config.knot_radius_cm / 100
+    # eleven sheets crossing one another along lines a few cm apart, in one place: a crumpled knot
+    points, faces = _sheets([(a, 0.012 * (k % 3 - 1)) for k, a in enumerate(range(-75, 76, 15))])
+    pairs, hit = self_intersections(points, faces)
+    assert pairs > 0 and knot_density(points, faces, hit, radius) > bound
+    # one fold crossing another: a line of intersections, well under the bound
+    points, faces = _sheets([(-20, 0.0), (20, 0.0)])
+    pairs, hit = self_intersections(points, faces)
+    assert 0 < knot_density(points, faces, hit, radius) < bound / 2
+    # eight layers lying on one another, 5 mm apart: they touch nowhere through each other
+    points, faces = _sheets([(0, 0.005 * k) for k in range(8)])
+    assert self_intersections(points, faces)[0] == 0 and knot_density(points, faces, np.zeros(len(faces), bool), radius) == 0
+    s, config = draped_tee.stats, draped_tee.config  # the draped tee (at its own mesh): few, scattered crossings
+    bound = knot_bound(config.edge_cm, config.knot_radius_cm)
+    assert 0 <= s.knot_triangles <= bound and classify(s, config) is None
+    knotted = replace(s, knot_triangles=bound + 1)
+    assert classify(knotted, config) is FailureReason.KNOT and "knot" in describe(knotted, config, FailureReason.KNOT)
