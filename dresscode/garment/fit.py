@@ -4,7 +4,7 @@ SewingGPT learned the 2021 templates among its garments, and their waistband ski
 (the template's default) for a body of about 81 cm at the waist, the project's body's girth too: the
 2021 data let the band stretch a third. Cotton does not. A skirt drawn in that style keeps the band:
 the sewing cannot close its side seams (they stay about 13 mm apart while the cloth beside them is
-stretched past 50 %), and every draw of the prompt fails the same way. A tailor lets the band out; so
+stretched 37 % at the p99), and every draw of the prompt fails the same way. A tailor lets the band out; so
 does ``fit_waistband``: a ring of waistband panels (``Role.WAISTBAND`` of the attribute reader) shorter
 than the skin's girth where it sits (it cannot be worn without stretching) is widened along its
 length to that girth plus the cloth's thickness around and an ease (each band panel's horizontal
