@@ -91,13 +91,11 @@ def fitted(item: DrapeItem, folder: Path) -> DrapeItem:
 
     from dresscode.body import default_body
     from dresscode.data.atomic import atomic_write_text
-    from dresscode.garment.fit import fit_waistband
+    from dresscode.garment.fit import fit_for_drape
     from dresscode.pattern.spec import dumps_pattern, load_pattern
 
-    config = DrapeConfig()
-    pattern, fit = fit_waistband(load_pattern(item.spec_path), default_body(),
-                                 thickness_m=config.thickness + config.body_margin)
-    if fit is None or fit.scale == 1.0:
+    pattern, fit = fit_for_drape(load_pattern(item.spec_path), default_body(), DrapeConfig())
+    if fit is None:
         return item
     text = dumps_pattern(pattern)
     path = folder / f"{item.garment_id}.json"

@@ -15,10 +15,12 @@ need the whole pattern graded: the made-to-measure work, not this.)
 
     fitted, fit = fit_waistband(pattern, body)
     fit.as_dict()   # {"panels": [...], "band_cm": 60.0, "girth_cm": 84.1, "target_cm": 89.2, "scale": 1.49}
+    fitted, record = fit_for_drape(pattern, body, DrapeConfig())   # what the garment chain drapes
 """
 
 from __future__ import annotations
 
+import logging
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -26,8 +28,11 @@ import numpy as np
 from dresscode.body.mesh import Body
 from dresscode.garments import attribute_rules as rules
 from dresscode.pattern.core import Pattern
+from dresscode.pattern.geometry import rotation_matrix_xyz
 
-__all__ = ["BandFit", "body_girth", "fit_waistband"]
+log = logging.getLogger(__name__)
+
+__all__ = ["BandFit", "body_girth", "fit_for_drape", "fit_waistband"]
 
 EASE_CM = 2.0        # girth a band keeps over the body (the library's waist ease)
 HEIGHTS = 5          # heights across the band at which band and body girths are compared
@@ -49,14 +54,14 @@ class BandFit:
         return {k: round(v, 3) if isinstance(v, float) else v for k, v in out.items()}
 
 
-def body_girth(body: Body, y_cm: float) -> float:
+def body_girth(body, y_cm: float) -> float:
     """The torso's girth (cm) at height ``y_cm`` of the body frame: the perimeter of the convex hull
     of the largest loop of the body's cross-section (cloth bridges the hollows; arms and hands that
-    reach this height are other, smaller loops). 0 where the plane misses the body."""
-    import trimesh
+    reach this height are other, smaller loops). 0 where the plane misses the body. ``body``: a
+    ``Body`` or its ``trimesh.Trimesh`` (``Body.to_trimesh``, to cut one mesh at several heights)."""
     from scipy.spatial import ConvexHull
 
-    mesh = trimesh.Trimesh(vertices=body.vertices, faces=body.faces, process=False)
+    mesh = body.to_trimesh() if isinstance(body, Body) else body
     section = mesh.section(plane_origin=[0.0, y_cm / 100.0, 0.0], plane_normal=[0.0, 1.0, 0.0])
     if section is None:
         return 0.0
@@ -89,7 +94,8 @@ def fit_waistband(pattern: Pattern, body: Body, *, ease_cm: float = EASE_CM,
     hi = min(placed[n].hi[1] for n in bands)
     heights = np.linspace(lo, hi, HEIGHTS + 2)[1:-1] if hi > lo else np.array([lo])
     band = min(rules.girth(placed, bands, h) for h in heights)
-    girth = max(body_girth(body, h) for h in heights)
+    mesh = body.to_trimesh()
+    girth = max(body_girth(mesh, h) for h in heights)
     target = girth + 2.0 * np.pi * thickness_m * 100.0 + ease_cm
     scale = target / band if band > 0 and girth > 0 and band < girth else 1.0
     fit = BandFit(panels=tuple(bands), band_cm=float(band), girth_cm=float(girth), target_cm=float(target),
@@ -102,11 +108,27 @@ def fit_waistband(pattern: Pattern, body: Body, *, ease_cm: float = EASE_CM,
     return pattern.with_(panels=panels), fit
 
 
+def fit_for_drape(pattern: Pattern, body: Body, drape) -> tuple[Pattern, dict | None]:
+    """What the garment chain drapes: ``pattern`` with its waistband let out for ``drape`` (a
+    DrapeConfig: the cloth sits its particle radius and the body margin off the skin), and the fit's
+    record; (pattern, None) when nothing changed or the let-out pattern would fail validation."""
+    from dresscode.pattern.validate import find_problems
+
+    fitted, fit = fit_waistband(pattern, body, thickness_m=drape.thickness + drape.body_margin)
+    if fit is None or fit.scale == 1.0:
+        return pattern, None
+    if find_problems(fitted, first_only=True):
+        log.info("%s: the waistband let out to %.1f cm fails validation: drawn as it was", pattern.name,
+                 fit.target_cm)
+        return pattern, None
+    return fitted, fit.as_dict()
+
+
 def _widened(panel, scale: float):
     """The panel stretched by ``scale`` along its local axis that lies most horizontal in the world,
     about the centre of its outline on that axis (edge curvature is relative: it follows)."""
-    to_world, _, _ = rules._frame(tuple(panel.rotation))  # (2, 3): local x and y axes in the world
-    axis = 0 if abs(to_world[0, 1]) <= abs(to_world[1, 1]) else 1
+    rotation = rotation_matrix_xyz(panel.rotation)  # columns: the local x, y, z axes in the world
+    axis = 0 if abs(rotation[1, 0]) <= abs(rotation[1, 1]) else 1
     v = np.asarray(panel.vertices, float)
     centre = 0.5 * (v[:, axis].min() + v[:, axis].max())
     v[:, axis] = centre + (v[:, axis] - centre) * scale

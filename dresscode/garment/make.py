@@ -166,22 +166,10 @@ class GarmentMaker:
         return result
 
     def _fit(self, pattern):
-        """(pattern with its waistband let out to fit the body, the fit's record or None when nothing changed);
-        a fitted pattern that validation would reject is not used."""
-        from dresscode.garment.fit import fit_waistband
-        from dresscode.pattern.validate import find_problems
+        """(the pattern to drape, the fit's record or None): ``dresscode.garment.fit.fit_for_drape``."""
+        from dresscode.garment.fit import fit_for_drape
 
-        if not self.config.fit:
-            return pattern, None
-        drape = self.config.drape
-        fitted, fit = fit_waistband(pattern, self.body, thickness_m=drape.thickness + drape.body_margin)
-        if fit is None or fit.scale == 1.0:
-            return pattern, None
-        if find_problems(fitted, first_only=True):
-            log.info("%s: the waistband let out to %.1f cm fails validation: drawn as it was", pattern.name,
-                     fit.target_cm)
-            return pattern, None
-        return fitted, fit.as_dict()
+        return fit_for_drape(pattern, self.body, self.config.drape) if self.config.fit else (pattern, None)
 
     def _texture(self, fabric: str, seed: int, outcome: Outcome, out: Path):
         from dresscode.texture.export import write_material

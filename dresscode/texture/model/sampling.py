@@ -151,7 +151,7 @@ def generate(model, conditioner, prompts: Sequence[str], *, size: int | tuple[in
         chunk = list(prompts[start:start + batch_size])
         generator = torch.Generator().manual_seed(seed + start)
         latents = _noise(model, len(chunk), size, generator)
-        latents = latents * model.sampler().init_noise_sigma
+        latents = latents * model.sampler(solver).init_noise_sigma
         with autocast(model.device, precision):
             latents = denoise(model, conditioner, chunk, latents, steps=steps, guidance=guidance, generator=generator,
                               solver=solver)
