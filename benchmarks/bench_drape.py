@@ -17,8 +17,8 @@ sampling, as ``dresscode garment`` draws them) from the prompts of ``benchmarks/
 (three or more a category, in the captions' style and in free wording), each garment counted in its
 prompt's category, the first pattern only (no resampling): a pattern that decodes invalid is a failure of
 reason "pattern". As in the garment chain, a waistband shorter than the body is let out first
-(``dresscode.garment.fit``; ``--no-fit`` drapes the patterns as drawn). With ``--out`` a contact sheet of front renders (``OUT/contact_sheet.png``) shows what each
-verdict was given to.
+(``dresscode.garment.fit``; ``--no-fit`` drapes the patterns as drawn). With ``--out`` a contact sheet
+of front renders (``OUT/contact_sheet.png``) shows what each verdict was given to.
 
 Kernels compile once (about a minute on an empty warp cache); a warm-up drape of the first garment
 (whole, at the benchmark's settings) runs first in each worker and is not counted. ``--workers`` runs

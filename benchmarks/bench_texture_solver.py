@@ -93,13 +93,16 @@ def main(argv: list[str] | None = None) -> int:
         row = {"solver": solver, "steps": int(steps), "seconds_per_set": round(seconds, 3),
                "speedup_vs_baseline": round(reference[0] / seconds, 2),
                "family_accuracy": adherence["family_accuracy"], "colour_accuracy": adherence["colour_accuracy"],
-               "seam_ratio_median": seams["median"], "diffuse_mad_vs_baseline": round(difference(made, reference[1]), 4)}
+               "seam_ratio_median": seams["median"],
+               "diffuse_mad_vs_baseline": round(difference(made, reference[1]), 4)}
         results.append(row)
         print(f"{solver:6s} {steps:>3s} steps: {seconds:6.2f} s/set (x{row['speedup_vs_baseline']:.2f}), family "
               f"{100 * row['family_accuracy']:.0f}%, colour {100 * row['colour_accuracy']:.0f}%, seam ratio "
-              f"{row['seam_ratio_median']:.2f}, diffuse MAD vs baseline {row['diffuse_mad_vs_baseline']:.4f}", flush=True)
+              f"{row['seam_ratio_median']:.2f}, diffuse MAD vs baseline {row['diffuse_mad_vs_baseline']:.4f}",
+              flush=True)
     if args.json:
-        device = torch.cuda.get_device_name(0) if args.device.startswith("cuda") else f"cpu, {torch.get_num_threads()} threads"
+        device = (torch.cuda.get_device_name(0) if args.device.startswith("cuda")
+                  else f"cpu, {torch.get_num_threads()} threads")
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"device": device, "size": args.size, "prompts": len(rows),
                                          "palette": len(PALETTE), "results": results}, indent=1) + "\n")

@@ -191,9 +191,9 @@ def describe(stats: DrapeStats, config, reason: FailureReason) -> str:
         FailureReason.STRETCH: (f"edge stretch max {stats.max_stretch:.0%}, p99 {stats.p99_stretch:.0%} "
                                 f"(bounds {config.max_stretch:.0%}, {config.max_p99_stretch:.0%})"),
         FailureReason.SELF_COLLISION: f"{stats.self_collisions} self-intersecting triangle pairs",
-        FailureReason.KNOT: (f"{stats.knot_triangles} intersecting triangles within {config.knot_radius_cm:g} cm of one "
-                             f"(max {knot_bound(config.edge_cm, config.knot_radius_cm)}): the cloth is crumpled into a "
-                             "knot"),
+        FailureReason.KNOT: (f"{stats.knot_triangles} intersecting triangles within {config.knot_radius_cm:g} cm "
+                             f"of one (max {knot_bound(config.edge_cm, config.knot_radius_cm)}): the cloth is "
+                             "crumpled into a knot"),
         FailureReason.SLIPPED: f"the garment's top sank {stats.drop_mm:.0f} mm (max {config.max_drop_mm:.0f} mm)",
         FailureReason.HANG: (f"the hem comes down {stats.hang_p10:.0%} of the length it hangs (p10, min "
                              f"{config.min_hang_ratio:.0%}): it rode up or sticks out"),

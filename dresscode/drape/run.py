@@ -198,7 +198,8 @@ def layer_inside_share(particles: np.ndarray, layers: Sequence[Collider], *, dep
 
 
 def measure(garment: GarmentMesh, particles: np.ndarray, body_collider: Collider | None, stats: DrapeStats,
-            config: DrapeConfig, device: str, layers: Sequence[Collider] = (), hanging: tuple[str, ...] = ()) -> DrapeStats:
+            config: DrapeConfig, device: str, layers: Sequence[Collider] = (),
+            hanging: tuple[str, ...] = ()) -> DrapeStats:
     """Fill the gates of ``stats`` from the final particle positions (``layers``: inner garments;
     ``hanging``: the panels the hang gate reads, ``dresscode.drape.hang.hanging_panels``)."""
     verts = garment.positions_of(particles)

@@ -431,7 +431,8 @@ def test_the_knot_gate_fails_cloth_folded_through_itself_and_passes_touching_lay
     assert 0 < knot_density(points, faces, hit, radius) < bound / 2
     # eight layers lying on one another, 5 mm apart: they touch nowhere through each other
     points, faces = _sheets([(0, 0.005 * k) for k in range(8)])
-    assert self_intersections(points, faces)[0] == 0 and knot_density(points, faces, np.zeros(len(faces), bool), radius) == 0
+    none = np.zeros(len(faces), bool)
+    assert self_intersections(points, faces)[0] == 0 and knot_density(points, faces, none, radius) == 0
     s, config = draped_tee.stats, draped_tee.config  # the draped tee (at its own mesh): few, scattered crossings
     bound = knot_bound(config.edge_cm, config.knot_radius_cm)
     assert 0 <= s.knot_triangles <= bound and classify(s, config) is None
