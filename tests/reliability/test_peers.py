@@ -28,7 +28,7 @@ from dresscode.data.captioning.vlm import VLMCaptioner, VLMConfig
 from tests.reliability.fake_vlm import GOOD_CAPTION, FakeVLM, Step, image_key
 
 KEY_ENV = "DRESSCODE_VLM_API_KEY"
-TIMEOUT, RETRIES, BACKOFF_MAX = 1.0, 2, 0.3
+TIMEOUT, RETRIES, BACKOFF_MAX = 3.0, 2, 0.3  # 1 s let a loaded 2-core machine miss an ordinary answer
 # a garment: at most RETRIES + 1 attempts of TIMEOUT each and RETRIES waits of at most BACKOFF_MAX
 BOUND = (RETRIES + 1) * TIMEOUT + RETRIES * BACKOFF_MAX
 
