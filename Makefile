@@ -33,7 +33,7 @@ $(STAMP): pyproject.toml setup.py requirements-render.txt infra/system-deps.sh
 	rm -f $(VENV)/.installed-*; touch $@
 
 demo: $(STAMP)
-	$(BIN)/dresscode generate docs/examples/prompts.txt --out $(DEMO) --workers 2 --texture-size 256
+	$(BIN)/dresscode generate docs/examples/prompts.txt --out $(DEMO) --workers 2
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n 2 --timeout 900

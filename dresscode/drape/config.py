@@ -81,6 +81,8 @@ class DrapeConfig:
     max_inside_share: float = 0.01       # share of vertices allowed inside the body
     max_p99_stretch: float = 0.20        # 99th percentile of edge stretch (0.2 = 20 % past the flat length)
     max_stretch: float = 0.60            # largest edge stretch: past this the cloth is torn or caught
+    max_junction_stretch: float = 1.0    # ... within one edge_cm of a 3+ panel junction (armpit, crotch), whose
+                                         # corners the weld pulls together across up to max_junction_gap_mm
     max_self_collisions: int = 300       # GarmentCode's self-collision budget (triangle pairs)
     knot_radius_cm: float = 5.0          # the knot gate's disc: no more intersecting triangles within it than two
                                          # layers of the disc hold (quality.knot_bound: 90 at 2 cm edges)

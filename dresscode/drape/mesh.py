@@ -171,6 +171,26 @@ class GarmentMesh:
         """(e,) float64 flat length of every edge in ``edges``, m."""
         return np.linalg.norm(self.rest[self.edges[:, 0]] - self.rest[self.edges[:, 1]], axis=1) / 100.0
 
+    def junction_edges(self, radius_cm: float) -> np.ndarray:
+        """(e,) bool: edges of ``edges`` whose midpoint lies within ``radius_cm`` on its flat panel of a
+        junction vertex, one whose particle merges 3+ vertices (an armpit, a crotch). The weld pulls a
+        junction's corners together across up to the junction gap bound, so the first ring of cloth
+        around it stretches more than anywhere else (the stretch gate's junction bound)."""
+        size = np.bincount(self.weld, minlength=self.particle_count)
+        junction = size[self.weld] > 2
+        out = np.zeros(len(self.edges), bool)
+        if not junction.any():
+            return out
+        from scipy.spatial import cKDTree
+
+        mid = 0.5 * (self.rest[self.edges[:, 0]] + self.rest[self.edges[:, 1]])
+        panel = self.vertex_panel[self.edges[:, 0]]
+        for index in np.unique(self.vertex_panel[junction]):
+            corners, edges = np.nonzero(junction & (self.vertex_panel == index))[0], panel == index
+            distance, _ = cKDTree(self.rest[corners]).query(mid[edges])
+            out[np.nonzero(edges)[0]] = distance <= radius_cm
+        return out
+
     def vertices_as_particles(self) -> np.ndarray:
         """(p, 3) the flat placement averaged per particle (the welded start of a drape)."""
         out = np.zeros((self.particle_count, 3))

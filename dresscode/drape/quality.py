@@ -69,7 +69,8 @@ class DrapeStats:
     hang_p10: float = float("nan")            # 10th percentile of the hem's hang ratio (dresscode.drape.hang)
     drop_mm: float = float("nan")             # how far the garment's top (95th percentile of height) sank after the weld
     sew_p99_stretch: float = float("nan")     # p99 edge stretch in the panels when the sewing stopped (before the weld)
-    max_stretch: float = float("nan")         # max over edges of length / flat length - 1
+    max_stretch: float = float("nan")         # max over edges of length / flat length - 1 (junction zones aside)
+    junction_stretch: float = float("nan")    # ... over the edges within one edge length of a 3+ panel junction
     p99_stretch: float = float("nan")
     finite: bool = True
     max_speed: float = float("nan")           # m/s at the end
@@ -188,8 +189,9 @@ def describe(stats: DrapeStats, config, reason: FailureReason) -> str:
         FailureReason.PENETRATION: (f"{100 * stats.inside_share:.2f}% of vertices > {config.inside_depth_mm} mm "
                                     f"inside the body, {100 * stats.layer_inside_share:.2f}% behind inner layers "
                                     f"(max {config.max_inside_share:.0%})"),
-        FailureReason.STRETCH: (f"edge stretch max {stats.max_stretch:.0%}, p99 {stats.p99_stretch:.0%} "
-                                f"(bounds {config.max_stretch:.0%}, {config.max_p99_stretch:.0%})"),
+        FailureReason.STRETCH: (f"edge stretch max {stats.max_stretch:.0%}, p99 {stats.p99_stretch:.0%}, at "
+                                f"junctions {stats.junction_stretch:.0%} (bounds {config.max_stretch:.0%}, "
+                                f"{config.max_p99_stretch:.0%}, {config.max_junction_stretch:.0%})"),
         FailureReason.SELF_COLLISION: f"{stats.self_collisions} self-intersecting triangle pairs",
         FailureReason.KNOT: (f"{stats.knot_triangles} intersecting triangles within {config.knot_radius_cm:g} cm "
                              f"of one (max {knot_bound(config.edge_cm, config.knot_radius_cm)}): the cloth is "
@@ -223,7 +225,8 @@ def classify(stats: DrapeStats, config) -> FailureReason | None:
         return FailureReason.SEAM_OPEN
     if not (stats.inside_share <= config.max_inside_share and stats.layer_inside_share <= config.max_inside_share):
         return FailureReason.PENETRATION
-    if not (stats.max_stretch <= config.max_stretch and stats.p99_stretch <= config.max_p99_stretch):
+    if not (stats.max_stretch <= config.max_stretch and stats.p99_stretch <= config.max_p99_stretch
+            and not stats.junction_stretch > config.max_junction_stretch):  # NaN: no junction
         return FailureReason.STRETCH
     if stats.self_collisions > config.max_self_collisions:
         return FailureReason.SELF_COLLISION

@@ -209,7 +209,9 @@ def measure(garment: GarmentMesh, particles: np.ndarray, body_collider: Collider
     stats.final_seam_gap_mm = float(gaps.max() * 1e3) if len(gaps) else 0.0
     stats.finite = bool(np.isfinite(particles).all())
     stretch = q.edge_stretch(verts, garment.edges, garment.edge_rest_lengths)
-    stats.max_stretch, stats.p99_stretch = float(stretch.max()), float(np.percentile(stretch, 99))
+    zone = garment.junction_edges(config.edge_cm)
+    stats.max_stretch, stats.p99_stretch = float(stretch[~zone].max(initial=0.0)), float(np.percentile(stretch, 99))
+    stats.junction_stretch = float(stretch[zone].max()) if zone.any() else float("nan")
     if body_collider is not None:
         depth = -q.signed_distances(particles, body_collider, device=device)
         stats.inside_share = float((depth > config.inside_depth_mm * 1e-3).mean())

@@ -10,7 +10,7 @@ import argparse
 from pathlib import Path
 
 from dresscode.errors import DressCodeError
-from dresscode.garment.config import FIT_HELP
+from dresscode.garment.config import FIT_HELP, TEXTURE_SIZE_HELP
 
 __all__ = ["add_garment_parser", "cmd_garment"]
 
@@ -34,9 +34,11 @@ def cmd_garment(args: argparse.Namespace) -> int:
     print(f"  shape: {record['shape_prompt']!r}  texture: {record['texture_prompt']!r}  "
           f"category: {record['category'] or 'unknown'}")
     for attempt in record["attempts"]:
-        fit = attempt.get("fit")
+        fit = attempt.get("fit") or {}
+        band, hips = fit.get("waistband"), fit.get("hips")
         print(f"  attempt {attempt['attempt']}: pattern {attempt['pattern']}"
-              + (f", waistband let out {fit['band_cm']:.1f} -> {fit['target_cm']:.1f} cm" if fit else "")
+              + (f", waistband let out {band['band_cm']:.1f} -> {band['target_cm']:.1f} cm" if band else "")
+              + (f", hips graded {hips['band_cm']:.1f} -> {hips['target_cm']:.1f} cm" if hips else "")
               + (f", drape {attempt['drape']}" if "drape" in attempt else "")
               + (f" ({attempt['reason']})" if attempt.get("reason") and attempt.get("drape") != "ok" else ""))
     seconds = ", ".join(f"{s} {v['seconds']:.1f} s" for s, v in record["stages"].items() if v["seconds"] is not None)
@@ -64,7 +66,7 @@ def add_garment_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--candidates", type=int, default=4, help="verified sampling: patterns per attempt (default 4)")
     p.add_argument("--model", type=Path, metavar="DIR", help="SewingGPT model folder (default: the shipped one)")
     p.add_argument("--texture-model", metavar="DIR", help="texture model folder or 'procedural' (default: shipped)")
-    p.add_argument("--size", type=int, default=512, help="texture px per side (default 512)")
+    p.add_argument("--size", type=int, default=None, help=TEXTURE_SIZE_HELP)
     p.add_argument("--preview-size", type=int, default=384, help="px per view in preview.png (default 384)")
     p.add_argument("--device", default="auto", help="SewingGPT and texture model: auto, cpu or cuda")
     p.add_argument("--drape-device", help="cloth solver: cpu, cuda or cuda:N (default: CUDA when present)")

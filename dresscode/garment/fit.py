@@ -1,4 +1,5 @@
-"""Fit a drawn pattern's waistband to the body it is draped on, before the drape.
+"""Fit a drawn pattern to the body it is draped on, before the drape: let a short waistband out,
+grade the hips of a garment too narrow to pass them.
 
 SewingGPT learned the 2021 templates among its garments, and their waistband skirt has a 60 cm band
 (the template's default) for a body of about 81 cm at the waist, the project's body's girth too: the
@@ -10,18 +11,25 @@ than the skin's girth where it sits (it cannot be worn without stretching) is wi
 length to that girth plus the cloth's thickness around and an ease (each band panel's horizontal
 axis, about its centre). Its side seams keep their lengths; the edge sewn to the skirt gets longer,
 so the skirt is gathered less. A band that already fits is left as it is (a loose band is a style),
-and so is every other panel. (Other garments drawn too small for the body, such as some jumpsuits,
-need the whole pattern graded: the made-to-measure work, not this.)
+and so is every other panel.
+
+Trousers and jumpsuits are drawn too narrow the same way (the shipped model's jumpsuits measure 69-88 cm
+round the hips against the body's 103: every one failed its drape with seams 11-33 mm open and the cloth
+stretched 20-52 %). ``fit_hips`` grades them: when the garment's girth at the body's hip line is less than
+the skin's, the lower panels across that line (``Role.LOWER``: legs, skirt panels; not a bodice, whose
+chest would grow too) are widened about their centres until the garment goes round the hips with the
+same thickness and ease. The edges they share with a bodice or band become a gathered seam.
 
     fitted, fit = fit_waistband(pattern, body)
     fit.as_dict()   # {"panels": [...], "band_cm": 60.0, "girth_cm": 84.1, "target_cm": 89.2, "scale": 1.49}
     fitted, record = fit_for_drape(pattern, body, DrapeConfig())   # what the garment chain drapes
+    record          # {"waistband": {...}, "hips": {...}}: what was changed, each fit's numbers
 """
 
 from __future__ import annotations
 
 import logging
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -32,10 +40,11 @@ from dresscode.pattern.geometry import rotation_matrix_xyz
 
 log = logging.getLogger(__name__)
 
-__all__ = ["BandFit", "body_girth", "fit_for_drape", "fit_waistband"]
+__all__ = ["BandFit", "body_girth", "fit_for_drape", "fit_hips", "fit_waistband"]
 
 EASE_CM = 2.0        # girth a band keeps over the body (the library's waist ease)
 HEIGHTS = 5          # heights across the band at which band and body girths are compared
+GRADE_ROUNDS = 4     # corrections of the hip grade's scale (panels tilted in the world widen off their width)
 
 
 @dataclass(frozen=True)
@@ -108,20 +117,60 @@ def fit_waistband(pattern: Pattern, body: Body, *, ease_cm: float = EASE_CM,
     return pattern.with_(panels=panels), fit
 
 
+def fit_hips(pattern: Pattern, body: Body, *, ease_cm: float = EASE_CM,
+             thickness_m: float = 0.005) -> tuple[Pattern, BandFit | None]:
+    """``pattern`` with its lower panels widened to pass ``body``'s hips, and what was done (None: the
+    garment does not go round the hip line, or no lower panel crosses it). In the fit, ``band_cm`` is the
+    garment's girth at the hip line as drawn (every bodice and lower panel across it) and ``girth_cm``
+    the skin's; only the lower panels are widened (``scale``), so that the whole reaches ``target_cm``."""
+    placed = rules.place_panels(pattern)
+    marks = rules.Landmarks.of(body.measurements)
+    roles = rules.panel_roles(placed, rules.stitch_neighbours(pattern), marks)
+    main = [n for n, r in roles.items() if r in (rules.Role.BODICE, rules.Role.LOWER)]
+    h = marks.hip_y
+    drawn = rules.girth_at(placed, main, h)
+    lower = [n for n in main if roles[n] is rules.Role.LOWER and placed[n].lo[1] < h < placed[n].hi[1]]
+    if not drawn or not lower:
+        return pattern, None
+    girth = body_girth(body, h)
+    target = girth + 2.0 * np.pi * thickness_m * 100.0 + ease_cm
+    part = rules.girth(placed, lower, h)
+    scale = (target - (drawn - part)) / part if girth > 0 and drawn < girth else 1.0
+    fit = BandFit(panels=tuple(lower), band_cm=float(drawn), girth_cm=float(girth), target_cm=float(target),
+                  scale=float(scale))
+    if scale == 1.0:
+        return pattern, fit
+    def graded(k: float) -> Pattern:
+        return pattern.with_(panels={**pattern.panels, **{n: _widened(pattern.panels[n], k) for n in lower}})
+
+    for _ in range(GRADE_ROUNDS):  # a panel tilted in the world widens a little off its width at h: correct
+        now = rules.girth(rules.place_panels(graded(scale)), lower, h)
+        correction = (target - (drawn - part)) / now if now > 0 else 1.0
+        if abs(correction - 1.0) < 1e-6:
+            break
+        scale *= correction
+    fitted = graded(scale)
+    return fitted, replace(fit, scale=float(scale))
+
+
 def fit_for_drape(pattern: Pattern, body: Body, drape) -> tuple[Pattern, dict | None]:
-    """What the garment chain drapes: ``pattern`` with its waistband let out for ``drape`` (a
-    DrapeConfig: the cloth sits its particle radius and the body margin off the skin), and the fit's
-    record; (pattern, None) when nothing changed or the let-out pattern would fail validation."""
+    """What the garment chain drapes: ``pattern`` with its waistband let out and its hips graded for
+    ``drape`` (a DrapeConfig: the cloth sits its particle radius and the body margin off the skin), and
+    the record of what changed ({"waistband": fit, "hips": fit}, each fit's ``as_dict``); (pattern, None)
+    when nothing did. A fit whose pattern would fail validation is not used."""
     from dresscode.pattern.validate import find_problems
 
-    fitted, fit = fit_waistband(pattern, body, thickness_m=drape.thickness + drape.body_margin)
-    if fit is None or fit.scale == 1.0:
-        return pattern, None
-    if find_problems(fitted, first_only=True):
-        log.info("%s: the waistband let out to %.1f cm fails validation: drawn as it was", pattern.name,
-                 fit.target_cm)
-        return pattern, None
-    return fitted, fit.as_dict()
+    thickness, record = drape.thickness + drape.body_margin, {}
+    for key, fitter, what in (("waistband", fit_waistband, "the waistband let out"),
+                              ("hips", fit_hips, "the hips graded")):
+        fitted, fit = fitter(pattern, body, thickness_m=thickness)
+        if fit is None or fit.scale == 1.0:
+            continue
+        if find_problems(fitted, first_only=True):
+            log.info("%s: %s to %.1f cm fails validation: kept as drawn", pattern.name, what, fit.target_cm)
+            continue
+        pattern, record[key] = fitted, fit.as_dict()
+    return pattern, record or None
 
 
 def _widened(panel, scale: float):

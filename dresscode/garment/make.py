@@ -22,7 +22,7 @@ import json
 import logging
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from dresscode.data.atomic import atomic_write_text, atomic_write_with
@@ -70,6 +70,8 @@ class GarmentMaker:
     """The loaded models and body of the chain; ``make`` runs it for one prompt."""
 
     def __init__(self, sampler, materials, body, config: GarmentConfig, *, model_dir: Path, body_source: str):
+        if config.texture_size is None:  # the texture model's own resolution, recorded as the size it is
+            config = replace(config, texture_size=materials.native_size)
         self.sampler, self.materials, self.body, self.config = sampler, materials, body, config
         self.model_dir, self.body_source = model_dir, body_source
         self.models = {"sewinggpt": {"path": str(model_dir), "sha256": folder_sha256(model_dir)},

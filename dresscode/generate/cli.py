@@ -19,7 +19,7 @@ import argparse
 from pathlib import Path
 
 from dresscode.errors import DressCodeError
-from dresscode.garment.config import FIT_HELP, STAGES
+from dresscode.garment.config import FIT_HELP, STAGES, TEXTURE_SIZE_HELP
 from dresscode.orchestrate import add_orchestrator_option, run
 from dresscode.sewinggpt.verify import ROUNDS_HELP
 
@@ -174,7 +174,7 @@ def add_generate_parser(subparsers) -> argparse.ArgumentParser:
                    f"{','.join(STAGES)}: DIR/garments/<id>/ with the pattern, PBR maps, draped GLB and previews, "
                    "DIR/index.html, the gallery); 'pattern' alone samples patterns in batches into DIR/patterns/")
     p.add_argument("--texture-model", metavar="DIR", help="with texture: a texture model folder or 'procedural'")
-    p.add_argument("--texture-size", type=int, default=512, help="with texture: px per side of each map (default 512)")
+    p.add_argument("--texture-size", type=int, default=None, help="with texture: " + TEXTURE_SIZE_HELP)
     p.add_argument("--preview-size", type=int, default=384, help="with render: px per view of preview.png "
                    "(default 384)")
     p.add_argument("--body", metavar="OBJ", help="with drape: body OBJ in metres (default: the parametric body)")

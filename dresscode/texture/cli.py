@@ -1,6 +1,6 @@
 """``dresscode texture``: generate or edit a tileable PBR material; ``dresscode train texture``.
 
-    dresscode texture "navy blue denim twill" --out DIR [--size 512] [--model DIR] [--seed S] [--exr] [--tx]
+    dresscode texture "navy blue denim twill" --out DIR [--size PX] [--model DIR] [--seed S] [--exr] [--tx]
     dresscode texture edit DIR --mask MASK.png "red floral print" --out DIR2       (inpainting)
     dresscode texture edit DIR --sketch SKETCH.png "red floral print" --out DIR2   (sketch-guided img2img)
     dresscode train texture --out RUN_DIR [--minutes 5] [--base SD_DIR] [--resume] [--batch-unet 64 ...]
@@ -20,7 +20,7 @@ from pathlib import Path
 
 from dresscode.configargs import defer_arguments
 from dresscode.orchestrate import add_orchestrator_option, run
-from dresscode.texture.maker import MaterialMaker
+from dresscode.texture.maker import SIZE_HELP, MaterialMaker
 from dresscode.texture.maps import TextureError
 
 
@@ -50,7 +50,7 @@ def add_texture_parser(subparsers) -> argparse.ArgumentParser:
     p.__class__ = _IntermixedParser
     p.add_argument("words", nargs="+", metavar="PROMPT", help='"PROMPT", or: edit DIR "PROMPT"')
     p.add_argument("--out", required=True, type=Path, metavar="DIR")
-    p.add_argument("--size", type=int, default=512, help="pixels per side (default 512)")
+    p.add_argument("--size", type=int, default=None, help=SIZE_HELP)
     p.add_argument("--model", help="model folder, or 'procedural' (default: the shipped models/texture-small)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--steps", type=int, help="DDIM steps (default: the model's)")

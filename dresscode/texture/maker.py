@@ -1,7 +1,7 @@
 """Text -> a tileable PBR material, with the texture model loaded once (or the procedural library).
 
     maker = MaterialMaker.load()                       # $DRESSCODE_TEXTURE_MODEL, else models/texture-small
-    material = maker.make("red gingham cotton", size=512, seed=0)
+    material = maker.make("red gingham cotton", seed=0)   # size: the model's own resolution (maker.native_size)
 
 ``dresscode texture`` and the garment chain both draw their maps through here; a bulk run keeps one
 maker (one model in memory) for all its garments.
@@ -14,10 +14,14 @@ from pathlib import Path
 
 from dresscode.texture.maps import MaterialMaps, TextureError
 
-__all__ = ["MODEL_ENV", "SHIPPED_MODEL", "MaterialMaker", "resolve_model_dir"]
+__all__ = ["MODEL_ENV", "PROCEDURAL_SIZE", "SHIPPED_MODEL", "SIZE_HELP", "MaterialMaker", "resolve_model_dir"]
 
 MODEL_ENV = "DRESSCODE_TEXTURE_MODEL"
 SHIPPED_MODEL = Path(__file__).resolve().parents[2] / "models" / "texture-small"
+PROCEDURAL_SIZE = 512  # px per side of a procedural material when no size is asked for
+SIZE_HELP = ("px per side of each map (default: the resolution the texture model was trained at, 512 for the "
+             "procedural library); the fabric's scale is the same at every size (512 px = 25 cm): a larger map is "
+             "a larger tile, repeating less often, and takes longer")
 
 
 def resolve_model_dir(option: str | os.PathLike | None, *, quiet: bool = False) -> Path | None:
@@ -61,9 +65,18 @@ class MaterialMaker:
         """"procedural" or the model folder (recorded beside every material made)."""
         return "procedural" if self.model_dir is None else str(self.model_dir)
 
-    def make(self, prompt: str, *, size: int = 512, seed: int = 0, steps: int | None = None,
+    @property
+    def native_size(self) -> int:
+        """The map size (px) made when none is asked for: the resolution the model was trained at (256 for
+        the shipped one; larger sizes sample the same fabric scale over a larger, slower tile), 512 for the
+        procedural library."""
+        return PROCEDURAL_SIZE if self.model is None else int(self.model.config.resolution)
+
+    def make(self, prompt: str, *, size: int | None = None, seed: int = 0, steps: int | None = None,
              guidance: float | None = None, precision: str = "auto") -> MaterialMaps:
-        """One material for ``prompt`` (the procedural library reads its family and colour words)."""
+        """One material for ``prompt`` (the procedural library reads its family and colour words);
+        ``size`` px per side, None: ``native_size``."""
+        size = size or self.native_size
         if self.model is None:
             from dresscode.texture.procedural.materials import parse_prompt, sample_material
 

@@ -438,3 +438,28 @@ def test_the_knot_gate_fails_cloth_folded_through_itself_and_passes_touching_lay
     assert 0 <= s.knot_triangles <= bound and classify(s, config) is None
     knotted = replace(s, knot_triangles=bound + 1)
     assert classify(knotted, config) is FailureReason.KNOT and "knot" in describe(knotted, config, FailureReason.KNOT)
+
+
+def test_the_stretch_gate_gives_the_cloth_round_a_junction_its_own_bound(draped_tee):
+    from dataclasses import replace
+
+    from dresscode.drape.quality import FailureReason, classify, describe, edge_stretch
+
+    g, config, s = draped_tee.garment, draped_tee.config, draped_tee.stats
+    zone = g.junction_edges(config.edge_cm)
+    size = np.bincount(g.weld, minlength=g.particle_count)
+    corners = np.nonzero(size[g.weld] > 2)[0]  # the tee's armpits and neck corners: 3+ panels meet
+    assert len(corners) and zone.any() and zone.mean() < 0.05  # the zones are a few rings, not the garment
+    mid = 0.5 * (g.rest[g.edges[zone, 0]] + g.rest[g.edges[zone, 1]])
+    panel = g.vertex_panel[g.edges[zone, 0]]
+    near = [np.linalg.norm(g.rest[corners[g.vertex_panel[corners] == k]] - m, axis=1).min() for m, k in zip(mid, panel)]
+    assert max(near) <= config.edge_cm + 1e-9  # every zone edge is within one edge length of a corner on its panel
+    stretch = edge_stretch(draped_tee.vertices, g.edges, g.edge_rest_lengths)
+    assert s.max_stretch == pytest.approx(stretch[~zone].max()) and s.junction_stretch == pytest.approx(stretch[zone].max())
+    # a corner pulled to 90 % by the weld passes; the same stretch away from a junction, or 120 % at one, fails
+    assert classify(replace(s, junction_stretch=0.9), config) is None
+    torn = replace(s, max_stretch=0.9)
+    assert classify(torn, config) is FailureReason.STRETCH
+    over = replace(s, junction_stretch=1.2)
+    assert classify(over, config) is FailureReason.STRETCH and "junctions 120%" in describe(over, config,
+                                                                                             FailureReason.STRETCH)

@@ -95,3 +95,56 @@ def test_the_short_band_fails_stretched_and_drapes_once_let_out():
     let_out = drape_pattern(fitted, body, config=config, device="cpu", retry=False).stats
     assert let_out.ok, let_out.message
     assert let_out.p99_stretch < short.p99_stretch
+
+
+def _library(name: str, seed: int = 0):
+    from dresscode.garments.library import templates_for
+    from dresscode.garments.template import Template
+
+    return Template.from_spec(templates_for()[name], name=name).sample(np.random.default_rng(seed)).pattern
+
+
+def _narrowed(pattern, factor: float):
+    from dresscode.garment.fit import _widened
+
+    return pattern.with_(panels={n: _widened(p, factor) for n, p in pattern.panels.items()})
+
+
+def test_trousers_narrower_than_the_hips_are_graded_to_them():
+    from dresscode.garment.fit import fit_hips
+
+    body = default_body()
+    marks = rules.Landmarks.of(body.measurements)
+    drawn = _library("pants")
+    same, fit = fit_hips(drawn, body)  # the library's trousers pass the hips: left alone
+    assert same is drawn and fit is not None and fit.scale == 1.0 and fit.band_cm >= fit.girth_cm
+    narrow = _narrowed(drawn, 0.8)
+    fitted, fit = fit_hips(narrow, body, thickness_m=0.005)
+    assert fit is not None and fit.band_cm < fit.girth_cm and fit.scale > 1.0
+    assert fit.target_cm == pytest.approx(fit.girth_cm + 2 * np.pi * 0.5 + EASE_CM)
+    placed = rules.place_panels(fitted)
+    roles = rules.panel_roles(placed, rules.stitch_neighbours(fitted), marks)
+    assert set(fit.panels) == {n for n, r in roles.items() if r is rules.Role.LOWER}
+    assert rules.girth(placed, list(fitted.panels), marks.hip_y) == pytest.approx(fit.target_cm, rel=1e-4)
+    assert fitted.stitches == narrow.stitches and not find_problems(fitted)
+
+
+def test_a_top_and_a_dress_bodice_are_not_graded():
+    from dresscode.garment.fit import fit_hips
+
+    body = default_body()
+    tee = _narrowed(_library("tshirt"), 0.7)  # no lower panel crosses the hips: a top is not widened there
+    same, fit = fit_hips(tee, body)
+    assert same is tee and (fit is None or fit.scale == 1.0)
+
+
+def test_the_drape_fit_records_what_it_changed():
+    from dresscode.garment.fit import fit_for_drape
+
+    body = default_body()
+    fitted, record = fit_for_drape(band_skirt(30.0), body, DrapeConfig())
+    assert set(record) == {"waistband"} and record["waistband"]["scale"] > 1.0
+    fitted, record = fit_for_drape(_narrowed(_library("pants"), 0.8), body, DrapeConfig())
+    assert "hips" in record and record["hips"]["scale"] > 1.0
+    drawn = _library("pants")
+    assert fit_for_drape(drawn, body, DrapeConfig()) == (drawn, None)
