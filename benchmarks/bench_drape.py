@@ -16,8 +16,8 @@ of the particles). Prints a per-category table and writes a JSON report.
 sampling, as ``dresscode garment`` draws them) from the prompts of ``benchmarks/generated_prompts.json``
 (three or more a category, in the captions' style and in free wording), each garment counted in its
 prompt's category, the first pattern only (no resampling): a pattern that decodes invalid is a failure of
-reason "pattern". As in the garment chain, a waistband shorter than the body is let out first
-(``dresscode.garment.fit``; ``--no-fit`` drapes the patterns as drawn). With ``--out`` a contact sheet
+reason "pattern". As in the garment chain, a waistband shorter than the body is let out and hips narrower
+than the body's graded first (``dresscode.garment.fit``; ``--no-fit`` drapes the patterns as drawn). With ``--out`` a contact sheet
 of front renders (``OUT/contact_sheet.png``) shows what each verdict was given to.
 
 Kernels compile once (about a minute on an empty warp cache); a warm-up drape of the first garment
@@ -67,8 +67,8 @@ def generated_prompts(per_category: int, categories: set[str] | None = None) -> 
 def generated_items(out: Path, per_category: int, seed: int, categories: set[str] | None = None, *,
                     fit: bool = True) -> list[DrapeItem]:
     """Draw the patterns (OUT/generated, resumable) and plan their drapes (OUT/drapes) by the manifest's ids,
-    each garment in its prompt's category. ``fit``: as the garment chain does before its drape, a waistband
-    shorter than the body is let out (``dresscode.garment.fit``; the fitted specs in OUT/fitted)."""
+    each garment in its prompt's category. ``fit``: as the garment chain does before its drape, the pattern is
+    fitted to the body (``dresscode.garment.fit``; the fitted specs in OUT/fitted)."""
     import pyarrow.parquet as pq
 
     from dresscode.generate.config import GenerateConfig
@@ -86,7 +86,7 @@ def generated_items(out: Path, per_category: int, seed: int, categories: set[str
 
 
 def fitted(item: DrapeItem, folder: Path) -> DrapeItem:
-    """The item with its pattern's waistband let out to the default body (the garment chain's fit), or as it is."""
+    """The item with its pattern fitted to the default body (the garment chain's fit), or as it is."""
     import hashlib
 
     from dresscode.body import default_body
@@ -232,7 +232,7 @@ def main() -> int:
     ap.add_argument("--categories", help="comma-separated categories to drape (default: all)")
     ap.add_argument("--resume", action="store_true", help="keep the rows already in --rows; drape only the rest")
     ap.add_argument("--no-fit", action="store_true", help="with --generated: drape the patterns as drawn, "
-                    "without the garment chain's waistband fit")
+                    "without the garment chain's fit (waistband, hips)")
     ap.add_argument("--skip-baseline", action="store_true", help="skip the coarse baseline pass (default: run it)")
     args = ap.parse_args()
     config = replace(DrapeConfig(), edge_cm=args.edge_cm)
