@@ -18,7 +18,9 @@ round the hips against the body's 103: every one failed its drape with seams 11-
 stretched 20-52 %). ``fit_hips`` grades them: when the garment's girth at the body's hip line is less than
 the skin's, the lower panels across that line (``Role.LOWER``: legs, skirt panels; not a bodice, whose
 chest would grow too) are widened about their centres until the garment goes round the hips with the
-same thickness and ease. The edges they share with a bodice or band become a gathered seam.
+same thickness and ease; and so they do where the seat, between the hips and the crotch, is wider than
+the garment there (a narrow seat left the back seam of graded jumpsuits 10 mm open over cloth stretched
+13 %). The edges they share with a bodice or band become a gathered seam.
 
     fitted, fit = fit_waistband(pattern, body)
     fit.as_dict()   # {"panels": [...], "band_cm": 60.0, "girth_cm": 84.1, "target_cm": 89.2, "scale": 1.49}
@@ -45,6 +47,7 @@ __all__ = ["BandFit", "body_girth", "fit_for_drape", "fit_hips", "fit_waistband"
 EASE_CM = 2.0        # girth a band keeps over the body (the library's waist ease)
 HEIGHTS = 5          # heights across the band at which band and body girths are compared
 GRADE_ROUNDS = 4     # corrections of the hip grade's scale (panels tilted in the world widen off their width)
+SEAT_STEP_CM = 2.0   # the hip grade compares girths this far apart from the hip line down to the crotch
 
 
 @dataclass(frozen=True)
@@ -119,38 +122,46 @@ def fit_waistband(pattern: Pattern, body: Body, *, ease_cm: float = EASE_CM,
 
 def fit_hips(pattern: Pattern, body: Body, *, ease_cm: float = EASE_CM,
              thickness_m: float = 0.005) -> tuple[Pattern, BandFit | None]:
-    """``pattern`` with its lower panels widened to pass ``body``'s hips, and what was done (None: the
-    garment does not go round the hip line, or no lower panel crosses it). In the fit, ``band_cm`` is the
-    garment's girth at the hip line as drawn (every bodice and lower panel across it) and ``girth_cm``
-    the skin's; only the lower panels are widened (``scale``), so that the whole reaches ``target_cm``."""
+    """``pattern`` with its lower panels widened to pass ``body``'s hips and seat, and what was done (None:
+    the garment does not go round the hip line, or no lower panel crosses it).
+
+    The girths are compared every ``SEAT_STEP_CM`` from the hip line down to just above the crotch (the
+    seat, where trousers cut narrow under the hips pull their back seam open); the height that needs the
+    most decides. In the fit, ``band_cm`` is the garment's girth there as drawn (every bodice and lower
+    panel across it) and ``girth_cm`` the skin's; only the lower panels are widened (``scale``), so that
+    the whole reaches ``target_cm``."""
     placed = rules.place_panels(pattern)
     marks = rules.Landmarks.of(body.measurements)
     roles = rules.panel_roles(placed, rules.stitch_neighbours(pattern), marks)
     main = [n for n, r in roles.items() if r in (rules.Role.BODICE, rules.Role.LOWER)]
-    h = marks.hip_y
-    drawn = rules.girth_at(placed, main, h)
-    lower = [n for n in main if roles[n] is rules.Role.LOWER and placed[n].lo[1] < h < placed[n].hi[1]]
-    if not drawn or not lower:
+    lower = [n for n in main if roles[n] is rules.Role.LOWER and placed[n].lo[1] < marks.hip_y < placed[n].hi[1]]
+    if not lower or not rules.girth_at(placed, main, marks.hip_y):
         return pattern, None
-    girth = body_girth(body, h)
-    target = girth + 2.0 * np.pi * thickness_m * 100.0 + ease_cm
-    part = rules.girth(placed, lower, h)
-    scale = (target - (drawn - part)) / part if girth > 0 and drawn < girth else 1.0
-    fit = BandFit(panels=tuple(lower), band_cm=float(drawn), girth_cm=float(girth), target_cm=float(target),
-                  scale=float(scale))
-    if scale == 1.0:
+    mesh, fit, part, h = body.to_trimesh(), None, 0.0, marks.hip_y
+    for y in np.arange(marks.hip_y, marks.crotch_y + SEAT_STEP_CM / 2, -SEAT_STEP_CM):
+        drawn, here = rules.girth_at(placed, main, y), rules.girth(placed, lower, y)
+        girth = body_girth(mesh, y)
+        if not drawn or here <= 0 or girth <= 0:
+            continue
+        target = girth + 2.0 * np.pi * thickness_m * 100.0 + ease_cm
+        scale = (target - (drawn - here)) / here if drawn < girth else 1.0
+        if fit is None or scale > fit.scale:
+            fit, part, h = BandFit(panels=tuple(lower), band_cm=float(drawn), girth_cm=float(girth),
+                                   target_cm=float(target), scale=float(scale)), here, float(y)
+    if fit is None or fit.scale == 1.0:
         return pattern, fit
+
     def graded(k: float) -> Pattern:
         return pattern.with_(panels={**pattern.panels, **{n: _widened(pattern.panels[n], k) for n in lower}})
 
+    scale, rest = fit.scale, fit.band_cm - part  # rest: the bodice's share of the girth there
     for _ in range(GRADE_ROUNDS):  # a panel tilted in the world widens a little off its width at h: correct
         now = rules.girth(rules.place_panels(graded(scale)), lower, h)
-        correction = (target - (drawn - part)) / now if now > 0 else 1.0
+        correction = (fit.target_cm - rest) / now if now > 0 else 1.0
         if abs(correction - 1.0) < 1e-6:
             break
         scale *= correction
-    fitted = graded(scale)
-    return fitted, replace(fit, scale=float(scale))
+    return graded(scale), replace(fit, scale=float(scale))
 
 
 def fit_for_drape(pattern: Pattern, body: Body, drape) -> tuple[Pattern, dict | None]:
