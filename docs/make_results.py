@@ -356,8 +356,8 @@ def texture_checkpoints(page: Page) -> None:
 
 
 def card_of(card: Path) -> str:
-    """The card a ``card.txt`` names first (``nvidia-smi``'s name, driver, memory)."""
-    return card.read_text().split(",")[0].strip()
+    """The card a ``card.txt`` names (its last line: ``nvidia-smi``'s name, driver, memory)."""
+    return card.read_text().strip().splitlines()[-1].split(",")[0].strip()
 
 
 def drape_summary(page: Page, path: Path, report: dict) -> list[str]:
@@ -393,6 +393,34 @@ def drape(page: Page) -> None:
                 num(c["max_s"], 2), f"{c['particles']:,.0f}"] for c in largest["categories"]]
     page.add(f"Per category, {page.cite(path)}:", "")
     page.add(*table(["category", "passed", "mean s", "max s", "particles"], per_cat))
+
+
+def generated_drapes(page: Page) -> None:
+    """Drapes of SewingGPT's own patterns (``bench_drape.py --generated N``): success per category."""
+    reports = [(path, load(path)) for path in bench_files("drape-generated-*.json")]
+    if not reports:
+        return
+    page.add(
+        "### Generated garments",
+        "",
+        "`benchmarks/bench_drape.py --generated N`: N patterns a category drawn by the shipped SewingGPT from "
+        "`benchmarks/generated_prompts.json`, the first pattern of each draped (one retry with safer settings, "
+        "no resampling), after the garment chain's fit unless the run says `no_fit`. Seconds are the run's wall "
+        "over its garments.",
+        "",
+    )
+    names = [c["category"] for c in reports[-1][1]["categories"]]
+    rows = []
+    for path, r in reports:
+        cats = {c["category"]: c for c in r["categories"]}
+        n = sum(c["garments"] for c in cats.values())
+        ok = sum(round(c["garments"] * c["success"]) for c in cats.values())
+        card = path.parent / "card.txt"
+        device = page.cite(card, card_of(card)) if card.exists() else f"CPU, {r.get('cpu_count', '?')} cores"
+        fit = "no" if str(r["args"].get("no_fit", "True")) == "True" else "yes"  # runs before the fit: none
+        rows.append([device, r["args"]["workers"], fit, f"{ok} / {n} ({pct(ok / n)})", num(r["wall"] / n)]
+                    + [pct(cats[k]["success"]) if k in cats else "–" for k in names] + [page.cite(path)])
+    page.add(*table(["device", "processes", "fit", "passed", "s / garment", *names, "source"], rows))
 
 
 # ---------------------------------------------------------------- garments
@@ -481,7 +509,8 @@ def build() -> str:
         "",
     )
     for section in (sewinggpt_model, sewinggpt_heldout, sewinggpt_speed, sewinggpt_mfu, texture_model,
-                    texture_quality, texture_speed, texture_checkpoints, drape, garments, other, not_tabulated):
+                    texture_quality, texture_speed, texture_checkpoints, drape, generated_drapes, garments, other,
+                    not_tabulated):
         section(page)
     return page.text()
 
