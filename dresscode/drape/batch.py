@@ -205,7 +205,8 @@ def drape_item(item: DrapeItem, config: DrapeConfig, *, body_path: str | None = 
 
 
 _GATES = ("seam_gap_mm", "junction_gap_mm", "inside_share", "self_collisions", "max_stretch", "p99_stretch",
-          "junction_stretch", "hang_p10", "knot_triangles", "particles", "attempts", "simulated_seconds", "device")
+          "junction_stretch", "hang_p10", "top_above_cm", "knot_triangles", "particles", "attempts",
+          "simulated_seconds", "device")
 
 
 def _row(item: DrapeItem, stats: dict, key: str, *, cached: bool) -> dict:

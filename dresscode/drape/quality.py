@@ -34,6 +34,7 @@ class FailureReason(str, Enum):
     KNOT = "knot"                    # intersecting cloth crowded into one place (a crumpled knot)
     SLIPPED = "slipped"              # the garment slid down the body (a skirt off the hips)
     HANG = "hang"                    # the hem is far above where the cloth hangs (rode up, sticks out)
+    DISPLACED = "displaced"          # the top fell below what holds it up (the bust line, the hips)
     SOLVER = "solver"                # the simulation raised
 
 
@@ -67,6 +68,8 @@ class DrapeStats:
     self_collisions: int = -1                 # intersecting non-adjacent triangle pairs
     knot_triangles: int = -1                  # most intersecting triangles within knot_radius_cm of one (knot_density)
     hang_p10: float = float("nan")            # 10th percentile of the hem's hang ratio (dresscode.drape.hang)
+    top_above_cm: float = float("nan")        # the supporting panels' top over the bust (tops) or hip line (skirts)
+    support_line: str = ""                    # which of the two: "bust" or "hips"
     drop_mm: float = float("nan")             # how far the garment's top (95th percentile of height) sank after the weld
     sew_p99_stretch: float = float("nan")     # p99 edge stretch in the panels when the sewing stopped (before the weld)
     max_stretch: float = float("nan")         # max over edges of length / flat length - 1 (junction zones aside)
@@ -199,6 +202,8 @@ def describe(stats: DrapeStats, config, reason: FailureReason) -> str:
         FailureReason.SLIPPED: f"the garment's top sank {stats.drop_mm:.0f} mm (max {config.max_drop_mm:.0f} mm)",
         FailureReason.HANG: (f"the hem comes down {stats.hang_p10:.0%} of the length it hangs (p10, min "
                              f"{config.min_hang_ratio:.0%}): it rode up or sticks out"),
+        FailureReason.DISPLACED: (f"the garment's top ended {-stats.top_above_cm:.0f} cm below the "
+                                  f"{stats.support_line or 'support'} line: it fell off what holds it up"),
     }
     line = text.get(reason, reason.value)
     if reason is FailureReason.SEAM_OPEN and stats.sew_p99_stretch > config.max_p99_stretch:
@@ -236,4 +241,6 @@ def classify(stats: DrapeStats, config) -> FailureReason | None:
         return FailureReason.SLIPPED
     if stats.hang_p10 < config.min_hang_ratio:  # NaN (no hanging panel): nothing to judge
         return FailureReason.HANG
+    if stats.top_above_cm < 0.0:  # NaN (no bodice or lower panel): nothing to judge
+        return FailureReason.DISPLACED
     return None

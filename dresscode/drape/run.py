@@ -20,7 +20,7 @@ import numpy as np
 from dresscode.drape import quality as q
 from dresscode.drape.config import DrapeConfig, safer
 from dresscode.drape.mesh import GarmentMesh, mesh_pattern
-from dresscode.drape.hang import hang_ratios, hanging_panels
+from dresscode.drape.hang import hang_ratios, hanging_panels, support, top_above_cm
 from dresscode.drape.quality import DrapeError, DrapeStats, FailureReason
 from dresscode.drape.solver import ClothSolver, Collider, resolve_device
 from dresscode.drape.trousers import wrap_leg_panels
@@ -199,12 +199,15 @@ def layer_inside_share(particles: np.ndarray, layers: Sequence[Collider], *, dep
 
 def measure(garment: GarmentMesh, particles: np.ndarray, body_collider: Collider | None, stats: DrapeStats,
             config: DrapeConfig, device: str, layers: Sequence[Collider] = (),
-            hanging: tuple[str, ...] = ()) -> DrapeStats:
+            hanging: tuple[str, ...] = (), held: tuple[tuple[str, ...], float, str] | None = None) -> DrapeStats:
     """Fill the gates of ``stats`` from the final particle positions (``layers``: inner garments;
-    ``hanging``: the panels the hang gate reads, ``dresscode.drape.hang.hanging_panels``)."""
+    ``hanging``: the panels the hang gate reads, ``dresscode.drape.hang.hanging_panels``; ``held``: what the
+    displacement gate reads, ``dresscode.drape.hang.support``)."""
     verts = garment.positions_of(particles)
     ratios = hang_ratios(garment, verts, hanging)
     stats.hang_p10 = float(np.percentile(ratios, 10)) if len(ratios) else float("nan")
+    if held is not None:
+        stats.top_above_cm, stats.support_line = top_above_cm(garment, verts, held[0], held[1]), held[2]
     gaps = seam_gaps(garment, verts)
     stats.final_seam_gap_mm = float(gaps.max() * 1e3) if len(gaps) else 0.0
     stats.finite = bool(np.isfinite(particles).all())
@@ -244,6 +247,7 @@ def drape_pattern(pattern, body=None, *, config: DrapeConfig | None = None, devi
     body_collider = Collider.of_body(body)
     colliders = list(colliders) if colliders is not None else [body_collider]
     hanging = hanging_panels(pattern, body)
+    held = support(pattern, body)
     waist = body.landmarks.get("waist") if hasattr(body, "landmarks") else None
     attempts, first_reason, used = [config, safer(config)] if retry else [config], None, config
     for attempt, cfg in enumerate(attempts, start=1):
@@ -252,7 +256,7 @@ def drape_pattern(pattern, body=None, *, config: DrapeConfig | None = None, devi
             particles, stats = drape_garment(garment, colliders, cfg, device=device, progress=progress,
                                              waist_y=None if waist is None else float(waist[1]))
             measure(garment, particles, body_collider, stats, cfg, device,
-                    layers=[c for c in colliders if not c.watertight], hanging=hanging)
+                    layers=[c for c in colliders if not c.watertight], hanging=hanging, held=held)
             reason = q.classify(stats, cfg)
             message = "" if reason is None else q.describe(stats, cfg, reason)
         except Exception as err:  # noqa: BLE001 -- NaN, explosion, or the solver raised: classify, retry once

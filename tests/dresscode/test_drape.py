@@ -463,3 +463,26 @@ def test_the_stretch_gate_gives_the_cloth_round_a_junction_its_own_bound(draped_
     over = replace(s, junction_stretch=1.2)
     assert classify(over, config) is FailureReason.STRETCH and "junctions 120%" in describe(over, config,
                                                                                              FailureReason.STRETCH)
+
+
+def test_the_displacement_gate_fails_a_garment_that_fell_off_what_holds_it(draped_tee, library_patterns):
+    from dataclasses import replace
+
+    from dresscode.body import default_body
+    from dresscode.drape.hang import support, top_above_cm
+    from dresscode.drape.quality import FailureReason, classify, describe
+
+    body = default_body()
+    panels, line, name = support(library_patterns["tshirt"], body)  # a top hangs from the shoulders
+    assert name == "bust" and panels and line == pytest.approx(body.landmark_y("bust") * 100, abs=0.5)
+    skirt = support(library_patterns["skirt_2_panels"], body)  # a skirt is held at the waist or hips
+    assert skirt[2] == "hips" and skirt[1] == pytest.approx(body.landmark_y("hip") * 100, abs=0.5)
+    g, s, config = draped_tee.garment, draped_tee.stats, draped_tee.config
+    above = top_above_cm(g, draped_tee.vertices, panels, line)
+    assert s.support_line == "bust" and s.top_above_cm == pytest.approx(above) and above > 0
+    assert classify(s, config) is None
+    fallen = draped_tee.vertices - np.array([0.0, (above + 5.0) / 100.0, 0.0])  # the tee 5 cm under the bust
+    assert top_above_cm(g, fallen, panels, line) == pytest.approx(-5.0, abs=1e-6)
+    displaced = replace(s, top_above_cm=-5.0)
+    assert classify(displaced, config) is FailureReason.DISPLACED
+    assert "5 cm below the bust" in describe(displaced, config, FailureReason.DISPLACED)
