@@ -33,15 +33,19 @@ HEM_SHARE = 0.25      # the lowest quarter of a panel's flat height is its hem r
 UPRIGHT_COS = 0.9     # local y within ~25 degrees of the world's up
 
 
+def _measurements(body):
+    """The body's measurements (the project's default body's without one)."""
+    from dresscode.body.measurements import BodyMeasurements
+
+    return getattr(body, "measurements", None) or BodyMeasurements()
+
+
 def hanging_panels(pattern, body=None) -> tuple[str, ...]:
     """Names of the panels that hang from their top: the bodice and the lower part, upright in the world."""
-    from dresscode.body.measurements import BodyMeasurements
     from dresscode.garments import attribute_rules as rules
     from dresscode.pattern.geometry import rotation_matrix_xyz
 
-    measurements = getattr(body, "measurements", None) or BodyMeasurements()
-    placed = rules.place_panels(pattern)
-    roles = rules.panel_roles(placed, rules.stitch_neighbours(pattern), rules.Landmarks.of(measurements))
+    _, roles, _ = rules.layout(pattern, _measurements(body))
     out = []
     for name, panel in pattern.panels.items():
         up = float(rotation_matrix_xyz(panel.rotation)[1, 1])  # world y of the panel's local y axis
@@ -75,13 +79,9 @@ def support(pattern, body=None) -> tuple[tuple[str, ...], float, str] | None:
     """(the panels whose top holds the garment up, the lowest height in cm of the body frame that top may
     sit at, that line's name): the bodice panels and the bust line when the garment has a bodice, else
     the lower panels and the hip line; None when it has neither (a lone sleeve or band)."""
-    from dresscode.body.measurements import BodyMeasurements
     from dresscode.garments import attribute_rules as rules
 
-    measurements = getattr(body, "measurements", None) or BodyMeasurements()
-    marks = rules.Landmarks.of(measurements)
-    placed = rules.place_panels(pattern)
-    roles = rules.panel_roles(placed, rules.stitch_neighbours(pattern), marks)
+    _, roles, marks = rules.layout(pattern, _measurements(body))
     for role, line, name in ((rules.Role.BODICE, marks.bust_y, "bust"), (rules.Role.LOWER, marks.hip_y, "hips")):
         panels = tuple(n for n, r in roles.items() if r is role)
         if panels:

@@ -96,9 +96,7 @@ def fit_waistband(pattern: Pattern, body: Body, *, ease_cm: float = EASE_CM,
 
     thickness_m: how far the cloth's mid-surface sits off the skin (the drape's particle radius and
     body margin): the band's girth there is 2 pi that much longer than the skin's."""
-    placed = rules.place_panels(pattern)
-    marks = rules.Landmarks.of(body.measurements)
-    roles = rules.panel_roles(placed, rules.stitch_neighbours(pattern), marks)
+    placed, roles, marks = rules.layout(pattern, body.measurements)
     bands = [n for n, r in roles.items() if r is rules.Role.WAISTBAND]
     if not bands:
         return pattern, None
@@ -108,16 +106,13 @@ def fit_waistband(pattern: Pattern, body: Body, *, ease_cm: float = EASE_CM,
     band = min(rules.girth(placed, bands, h) for h in heights)
     mesh = body.to_trimesh()
     girth = max(body_girth(mesh, h) for h in heights)
-    target = girth + 2.0 * np.pi * thickness_m * 100.0 + ease_cm
+    target = _target(girth, thickness_m, ease_cm)
     scale = target / band if band > 0 and girth > 0 and band < girth else 1.0
     fit = BandFit(panels=tuple(bands), band_cm=float(band), girth_cm=float(girth), target_cm=float(target),
                   scale=float(scale))
     if scale == 1.0:
         return pattern, fit
-    panels = dict(pattern.panels)
-    for name in bands:
-        panels[name] = _widened(panels[name], scale)
-    return pattern.with_(panels=panels), fit
+    return _widened_panels(pattern, bands, scale), fit
 
 
 def fit_hips(pattern: Pattern, body: Body, *, ease_cm: float = EASE_CM,
@@ -130,9 +125,7 @@ def fit_hips(pattern: Pattern, body: Body, *, ease_cm: float = EASE_CM,
     most decides. In the fit, ``band_cm`` is the garment's girth there as drawn (every bodice and lower
     panel across it) and ``girth_cm`` the skin's; only the lower panels are widened (``scale``), so that
     the whole reaches ``target_cm``."""
-    placed = rules.place_panels(pattern)
-    marks = rules.Landmarks.of(body.measurements)
-    roles = rules.panel_roles(placed, rules.stitch_neighbours(pattern), marks)
+    placed, roles, marks = rules.layout(pattern, body.measurements)
     main = [n for n, r in roles.items() if r in (rules.Role.BODICE, rules.Role.LOWER)]
     lower = [n for n in main if roles[n] is rules.Role.LOWER and placed[n].lo[1] < marks.hip_y < placed[n].hi[1]]
     if not lower or not rules.girth_at(placed, main, marks.hip_y):
@@ -143,7 +136,7 @@ def fit_hips(pattern: Pattern, body: Body, *, ease_cm: float = EASE_CM,
         girth = body_girth(mesh, y)
         if not drawn or here <= 0 or girth <= 0:
             continue
-        target = girth + 2.0 * np.pi * thickness_m * 100.0 + ease_cm
+        target = _target(girth, thickness_m, ease_cm)
         scale = (target - (drawn - here)) / here if drawn < girth else 1.0
         if fit is None or scale > fit.scale:
             fit, part, h = BandFit(panels=tuple(lower), band_cm=float(drawn), girth_cm=float(girth),
@@ -151,17 +144,14 @@ def fit_hips(pattern: Pattern, body: Body, *, ease_cm: float = EASE_CM,
     if fit is None or fit.scale == 1.0:
         return pattern, fit
 
-    def graded(k: float) -> Pattern:
-        return pattern.with_(panels={**pattern.panels, **{n: _widened(pattern.panels[n], k) for n in lower}})
-
     scale, rest = fit.scale, fit.band_cm - part  # rest: the bodice's share of the girth there
     for _ in range(GRADE_ROUNDS):  # a panel tilted in the world widens a little off its width at h: correct
-        now = rules.girth(rules.place_panels(graded(scale)), lower, h)
+        now = rules.girth(rules.place_panels(_widened_panels(pattern, lower, scale)), lower, h)
         correction = (fit.target_cm - rest) / now if now > 0 else 1.0
         if abs(correction - 1.0) < 1e-6:
             break
         scale *= correction
-    return graded(scale), replace(fit, scale=float(scale))
+    return _widened_panels(pattern, lower, scale), replace(fit, scale=float(scale))
 
 
 def fit_for_drape(pattern: Pattern, body: Body, drape) -> tuple[Pattern, dict | None]:
@@ -182,6 +172,17 @@ def fit_for_drape(pattern: Pattern, body: Body, drape) -> tuple[Pattern, dict | 
             continue
         pattern, record[key] = fitted, fit.as_dict()
     return pattern, record or None
+
+
+def _target(girth_cm: float, thickness_m: float, ease_cm: float) -> float:
+    """What a ring of cloth round a girth of skin needs: the cloth's mid-surface sits ``thickness_m`` off
+    the skin (2 pi that much longer round), plus the ease."""
+    return girth_cm + 2.0 * np.pi * thickness_m * 100.0 + ease_cm
+
+
+def _widened_panels(pattern: Pattern, names, scale: float) -> Pattern:
+    """``pattern`` with the named panels widened by ``scale`` (``_widened``)."""
+    return pattern.with_(panels={**pattern.panels, **{n: _widened(pattern.panels[n], scale) for n in names}})
 
 
 def _widened(panel, scale: float):

@@ -229,6 +229,13 @@ def panel_roles(placed: dict[str, PlacedPanel], stitched_to: dict[str, set[str]]
     return roles
 
 
+def layout(pattern: Pattern, body: BodyMeasurements) -> tuple[dict[str, PlacedPanel], dict[str, Role], Landmarks]:
+    """The panels placed in the body frame, their roles and the body's landmarks (what the fits and the
+    drape gates read; ``read_attributes`` also handles floor-frame patterns)."""
+    placed, marks = place_panels(pattern), Landmarks.of(body)
+    return placed, panel_roles(placed, stitch_neighbours(pattern), marks), marks
+
+
 def stitch_neighbours(pattern: Pattern) -> dict[str, set[str]]:
     """Panel name -> the other panels it is stitched to."""
     out: dict[str, set[str]] = {}
