@@ -136,6 +136,32 @@ def signed_distances(mesh: wp.uint64, sign_method: int, max_dist: float, points:
     out[tid] = d
 
 
+@wp.func
+def segment_crosses_triangle(p: wp.vec3, q: wp.vec3, a: wp.vec3, b: wp.vec3, c: wp.vec3) -> bool:
+    """Whether the segment p-q passes through the triangle a-b-c: its ends strictly on opposite sides of
+    the triangle's plane, and the crossing point inside the triangle (its edges included). Scale-free:
+    no absolute tolerance, so cloth layers resting millimetres apart do not count (``wp.intersect_tri_tri``
+    takes triangles within about 3 mm of each other's plane at 2 cm edges for coplanar, and then counts
+    their overlap seen along the normal: two touching layers read as hundreds of crossings)."""
+    n = wp.cross(b - a, c - a)
+    dp = wp.dot(p - a, n)
+    dq = wp.dot(q - a, n)
+    if dp * dq >= 0.0:
+        return False
+    x = p + (dp / (dp - dq)) * (q - p)
+    return (wp.dot(wp.cross(b - a, x - a), n) >= 0.0 and wp.dot(wp.cross(c - b, x - b), n) >= 0.0
+            and wp.dot(wp.cross(a - c, x - c), n) >= 0.0)
+
+
+@wp.func
+def triangles_cross(a: wp.vec3, b: wp.vec3, c: wp.vec3, d: wp.vec3, e: wp.vec3, f: wp.vec3) -> bool:
+    """Whether triangles a-b-c and d-e-f pass through each other: an edge of one crosses the other (two
+    triangles that are not coplanar and intersect do so along a segment whose ends lie on such edges)."""
+    return (segment_crosses_triangle(d, e, a, b, c) or segment_crosses_triangle(e, f, a, b, c)
+            or segment_crosses_triangle(f, d, a, b, c) or segment_crosses_triangle(a, b, d, e, f)
+            or segment_crosses_triangle(b, c, d, e, f) or segment_crosses_triangle(c, a, d, e, f))
+
+
 @wp.kernel
 def count_triangle_intersections(
     mesh: wp.uint64,
@@ -157,7 +183,7 @@ def count_triangle_intersections(
         if j > tid:
             g = faces[j]
             if not shares_vertex(f, g):
-                if wp.intersect_tri_tri(a, b, c, points[g[0]], points[g[1]], points[g[2]]) != 0:
+                if triangles_cross(a, b, c, points[g[0]], points[g[1]], points[g[2]]):
                     wp.atomic_add(count, 0, 1)
                     wp.atomic_add(hits, tid, 1)
                     wp.atomic_add(hits, j, 1)

@@ -8,9 +8,12 @@ as a tube around the body's leg, with its seams at the leg's sides, cm apart:
 
 - each row of a leg panel (``row`` m high) becomes an arc of its own width around the leg's centre
   at that height, the front panel centred on the front, the back panel on the back;
-- both arcs share one radius, (front + back width) / 2 pi, but at least the leg's radius plus
-  ``clearance``; a wide leg's centre moves outwards so that its arc keeps ``clearance`` off the
-  body's middle (the other leg's arc);
+- both arcs share one radius, (front + back width + 2 ``clearance``) / 2 pi, but at least the leg's
+  radius plus ``clearance``: the arcs end ``clearance`` apart at both seams (edge to edge, the two
+  panels' triangles crossed there before the sewing began); a wide leg's centre moves outwards so that
+  its arc keeps ``clearance`` off the body's middle (the other leg's arc);
+- a row's arc spans the panel between its stitched edges (``_seam_extents``), not its outline: a
+  curved hem is not a side of the leg;
 - rows keep their lengths (they are rolled onto a cylinder), and the wrap fades in over ``blend`` m
   below the crotch, so the seat and the crotch keep the flat placement.
 
@@ -95,24 +98,31 @@ def _panel_frame(pts: np.ndarray, ys: np.ndarray, centres: np.ndarray) -> tuple[
     return normal, np.cross(up, normal)
 
 
-def _outline_extents(garment: GarmentMesh, panel: str, v: np.ndarray, ys: np.ndarray, centres: np.ndarray,
-                     tangent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Where the outline of ``panel`` crosses each height ``ys`` (r,), as positions along ``tangent``
-    from the leg's centre at that height: (lo (r,), hi (r,)) m, held constant past the panel's ends.
+def _seam_extents(garment: GarmentMesh, panel: str, v: np.ndarray, ys: np.ndarray, centres: np.ndarray,
+                  tangent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where the stitched edges of ``panel`` (inseam, side seam, crotch) cross each height ``ys`` (r,), as
+    positions along ``tangent`` from the leg's centre at that height: (lo (r,), hi (r,)) m, held constant
+    past their ends.
 
-    The outline rather than the vertices of one row: a row's vertices miss the corners of a curved or
+    The edges rather than the vertices of one row: a row's vertices miss the corners of a curved or
     slanted hem (up to 4 cm of its width), and the two panels' arcs would overlap by as much at the
-    hem and sew through each other."""
-    ring = np.concatenate([garment.edge_vertices[(panel, e)][:-1] for e in
-                           sorted(e for p, e in garment.edge_vertices if p == panel)])
-    y = v[ring, 1]
-    t = ((v[ring][:, [0, 2]] - _at(ys, centres, y)) @ tangent[[0, 2]])
-    y0, y1, t0, t1 = y, np.roll(y, -1), t, np.roll(t, -1)
+    hem and sew through each other. The stitched edges only: a curved hem crosses its lowest rows in a
+    few cm (at its very bottom in one point), and an arc centred there turned those rows by up to 100
+    degrees against the rows above, folding the hem over itself (a fifth of its triangles stretched or
+    flipped, hundreds of crossings before the drape began)."""
+    stitched = set(map(int, garment.seam_pairs.ravel()))
+    chains = [garment.edge_vertices[(p, e)] for p, e in sorted(garment.edge_vertices) if p == panel]
+    seams = [c for c in chains if any(int(i) in stitched for i in c[1:-1])] or chains
+    y0, y1, t0, t1, which = [], [], [], [], []
+    for k, chain in enumerate(seams):
+        y, t = v[chain, 1], (v[chain][:, [0, 2]] - _at(ys, centres, v[chain, 1])) @ tangent[[0, 2]]
+        y0.append(y[:-1]), y1.append(y[1:]), t0.append(t[:-1]), t1.append(t[1:]), which.append(np.full(len(y) - 1, k))
+    y0, y1, t0, t1, which = (np.concatenate(a) for a in (y0, y1, t0, t1, which))
     lo, hi = np.full(len(ys), np.nan), np.full(len(ys), np.nan)
     level = np.abs(y1 - y0) <= 1e-12  # horizontal segments: both ends count
     for i, h in enumerate(ys):
         cross = (np.minimum(y0, y1) <= h + 1e-9) & (np.maximum(y0, y1) >= h - 1e-9)
-        if not cross.any():
+        if len(np.unique(which[cross])) < min(2, len(seams)):  # a row between the seams' ends: held
             continue
         s, e = cross & ~level, cross & level
         f = np.clip((h - y0[s]) / (y1[s] - y0[s]), 0.0, 1.0)
@@ -175,10 +185,10 @@ def wrap_leg_panels(garment: GarmentMesh, body_vertices: np.ndarray, crotch_y: f
         ys = np.arange(low, crotch_y + row, row)
         measured, radii = _leg_sections(body_vertices, ys, side, cx, 0.5 * row)
         frames = [_panel_frame(v[m], ys, measured) for m in masks]
-        extents = [_outline_extents(garment, garment.panel_names[panel], v, ys, measured, tangent)
+        extents = [_seam_extents(garment, garment.panel_names[panel], v, ys, measured, tangent)
                    for panel, (_, tangent) in zip(tube, frames)]
         width = sum(hi - lo for lo, hi in extents)
-        radius = np.maximum(width / (2.0 * np.pi), radii + clearance)  # (r,)
+        radius = np.maximum((width + 2.0 * clearance) / (2.0 * np.pi), radii + clearance)  # (r,)
         centres = _clear_of_middle(measured, radius, cx, side, clearance)
         for leg, frame, extent in zip(legs, frames, extents):
             xz = _roll_onto_arcs(v[leg][:, [0, 2]], v[leg, 1], ys, measured, centres, radius, frame, extent,

@@ -114,6 +114,7 @@ def test_every_library_template_meshes():
 
 def test_trouser_legs_wrap_around_the_legs(library_patterns):
     from dresscode.body import default_body
+    from dresscode.drape.quality import self_intersections
     from dresscode.drape.trousers import leg_tubes, wrap_leg_panels
     from dresscode.garments.library import templates_for
     from dresscode.garments.template import Template
@@ -132,9 +133,12 @@ def test_trouser_legs_wrap_around_the_legs(library_patterns):
         y = g.vertices[g.seam_pairs[:, 0], 1]
         leg = (y < crotch - 0.3) & (y > ankle + 0.03)  # pairs fully wrapped, above the foot
         gap = lambda m: np.linalg.norm(m.vertices[m.seam_pairs[leg, 0]] - m.vertices[m.seam_pairs[leg, 1]], axis=1)
-        # the front and back arcs meet at the seams (they had overlapped by 4-11 cm on wide legs and at
-        # slanted hems, and sewed through each other)
-        assert gap(w).max() < 0.01 < gap(g).min()
+        # the front and back arcs end a clearance (2 cm) apart at the seams: they had overlapped by 4-11 cm
+        # on wide legs and at slanted hems, then met edge to edge, and sewed through each other
+        assert 0.01 < gap(w).min() and gap(w).max() < 0.03 < gap(g).min()
+        # no cloth passes through cloth before the sewing begins (a curved hem's lowest rows were turned by
+        # up to 100 degrees and folded over themselves; wide legs' arcs crossed at the seams: 90-270 pairs)
+        assert self_intersections(w.vertices, w.faces)[0] <= 2
     tee = mesh_pattern(library_patterns["tshirt"], edge_cm=3.0)
     assert wrap_leg_panels(tee, np.asarray(body.vertices), crotch, knee_y=knee) is tee
 
@@ -410,6 +414,35 @@ def _sheets(specs):
         faces.append(f + sum(len(q) for q in points))
         points.append(p)
     return np.concatenate(points), np.concatenate(faces)
+
+
+def test_self_intersections_count_cloth_through_cloth_not_cloth_beside_it():
+    from dresscode.drape.quality import self_intersections
+
+    # two triangles of a wrapped trouser leg (m): they straddle each other's planes, but where those planes
+    # meet, their spans lie 8 mm apart. warp's intersect_tri_tri snaps a vertex within about 2.5 mm of the
+    # other plane (at 2 cm triangles) onto it and counted this pair; on draped trousers 4 in 10 of its
+    # crossings were such pairs
+    pair = np.array([[-0.03019, -1.04032, 0.01367], [-0.02102, -1.02846, -0.01826], [-0.02349, -1.02056, -0.0053],
+                     [-0.02344, -1.04028, -0.00473], [-0.02144, -1.04025, -0.02422], [-0.02213, -1.0222, -0.05011]])
+    assert self_intersections(pair, np.array([[0, 1, 2], [3, 4, 5]]))[0] == 0
+    # the same pair with the second triangle moved 1 cm along the line where the planes meet, into the first
+    shift = np.cross(np.cross(pair[1] - pair[0], pair[2] - pair[0]), np.cross(pair[4] - pair[3], pair[5] - pair[3]))
+    moved = pair.copy()
+    for sign in (1, -1):
+        moved[3:] = pair[3:] + sign * 0.01 * shift / np.linalg.norm(shift)
+        if self_intersections(moved, np.array([[0, 1, 2], [3, 4, 5]]))[0]:
+            break
+    else:
+        raise AssertionError("the moved pair should cross")
+    # layers of 2 cm triangles 1 mm and 2.5 mm apart, one over the other (a fold pressed flat): no crossing
+    for gap in (0.001, 0.0025):
+        points, faces = _sheets([(0, 0.0), (0, gap)])
+        assert self_intersections(points, faces)[0] == 0
+    # a sheet crossing another at a shallow 5 degrees: a line of real crossings, on both sheets
+    points, faces = _sheets([(0, 0.0), (5, 0.0)])
+    pairs, hit = self_intersections(points, faces)
+    assert pairs > 0 and hit[:len(faces) // 2].any() and hit[len(faces) // 2:].any()
 
 
 def test_the_knot_gate_fails_cloth_folded_through_itself_and_passes_touching_layers(draped_tee):
