@@ -173,11 +173,14 @@ class GarmentMesh:
 
     def junction_edges(self, radius_cm: float) -> np.ndarray:
         """(e,) bool: edges of ``edges`` whose midpoint lies within ``radius_cm`` on its flat panel of a
-        junction vertex, one whose particle merges 3+ vertices (an armpit, a crotch). The weld pulls a
-        junction's corners together across up to the junction gap bound, so the first ring of cloth
-        around it stretches more than anywhere else (the stretch gate's junction bound)."""
+        corner the seam-gap gate gives its corner bound (``seam_junction``): a junction vertex, one whose
+        particle merges 3+ vertices (an armpit, a crotch), or a seam's end (a sleeve's underarm seam at
+        its hem). The weld pulls a corner's vertices together across up to the junction gap bound, so the
+        first ring of cloth around it stretches more than anywhere else (the stretch gate's junction
+        bound; a generated tee's sleeve-hem corner: 6 edges 40-63 % stretched, out of sight under the arm)."""
         size = np.bincount(self.weld, minlength=self.particle_count)
         junction = size[self.weld] > 2
+        junction[self.seam_pairs[self.seam_end].ravel()] = True
         out = np.zeros(len(self.edges), bool)
         if not junction.any():
             return out

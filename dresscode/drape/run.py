@@ -242,8 +242,10 @@ def drape_pattern(pattern, body=None, *, config: DrapeConfig | None = None, devi
     crotch = body.landmarks.get("crotch") if hasattr(body, "landmarks") else None
     if config.wrap_legs and crotch is not None:
         knees = [body.landmarks[k][1] for k in ("knee_left", "knee_right") if k in body.landmarks]
+        ankles = [body.landmarks[k][1] for k in ("ankle_left", "ankle_right") if k in body.landmarks]
         garment = wrap_leg_panels(garment, np.asarray(body.vertices, float), float(crotch[1]),
-                                  knee_y=float(max(knees)) if knees else None)
+                                  knee_y=float(max(knees)) if knees else None,
+                                  ankle_y=float(max(ankles)) if ankles else None)
     body_collider = Collider.of_body(body)
     colliders = list(colliders) if colliders is not None else [body_collider]
     hanging = hanging_panels(pattern, body)

@@ -164,6 +164,7 @@ def _roll_onto_arcs(xz: np.ndarray, y: np.ndarray, ys: np.ndarray, measured: np.
 
 def wrap_leg_panels(garment: GarmentMesh, body_vertices: np.ndarray, crotch_y: float, *, blend: float = 0.25,
                     clearance: float = 0.02, row: float = 0.02, knee_y: float | None = None,
+                    ankle_y: float | None = None,
                     shorts_above_knee: float = 0.10) -> GarmentMesh:
     """The leg panels of trousers curved around the body's legs (a new GarmentMesh; ``garment`` itself
     when it has no trouser legs). ``body_vertices`` (n, 3) m; heights ``crotch_y``, ``knee_y`` m; the
@@ -183,7 +184,8 @@ def wrap_leg_panels(garment: GarmentMesh, body_vertices: np.ndarray, crotch_y: f
         if knee_y is not None and low > knee_y + shorts_above_knee:
             continue
         ys = np.arange(low, crotch_y + row, row)
-        measured, radii = _leg_sections(body_vertices, ys, side, cx, 0.5 * row)
+        at = ys if ankle_y is None else np.maximum(ys, ankle_y)  # below the ankle the leg, not the foot
+        measured, radii = _leg_sections(body_vertices, at, side, cx, 0.5 * row)
         frames = [_panel_frame(v[m], ys, measured) for m in masks]
         extents = [_seam_extents(garment, garment.panel_names[panel], v, ys, measured, tangent)
                    for panel, (_, tangent) in zip(tube, frames)]

@@ -129,7 +129,7 @@ def test_trouser_legs_wrap_around_the_legs(library_patterns):
     assert len(long_legs) >= 3
     for g in long_legs:  # wide legs among them: their arcs are moved out from the body's middle
         assert len(leg_tubes(g, crotch)) == 2
-        w = wrap_leg_panels(g, np.asarray(body.vertices), crotch, knee_y=knee)
+        w = wrap_leg_panels(g, np.asarray(body.vertices), crotch, knee_y=knee, ankle_y=ankle)
         y = g.vertices[g.seam_pairs[:, 0], 1]
         leg = (y < crotch - 0.3) & (y > ankle + 0.03)  # pairs fully wrapped, above the foot
         gap = lambda m: np.linalg.norm(m.vertices[m.seam_pairs[leg, 0]] - m.vertices[m.seam_pairs[leg, 1]], axis=1)
@@ -139,6 +139,17 @@ def test_trouser_legs_wrap_around_the_legs(library_patterns):
         # no cloth passes through cloth before the sewing begins (a curved hem's lowest rows were turned by
         # up to 100 degrees and folded over themselves; wide legs' arcs crossed at the seams: 90-270 pairs)
         assert self_intersections(w.vertices, w.faces)[0] <= 2
+    # a leg hanging past the ankle goes on as a tube round the ankle: round the foot (its section 7 cm
+    # longer), the hem stood out over the instep and folded up into a cuff as it fell
+    rng = np.random.default_rng(0)
+    low = min((mesh_pattern(template.sample(rng).pattern, edge_cm=3.0) for _ in range(12)),
+              key=lambda m: m.vertices[:, 1].min())  # the longest legs of twelve draws
+    assert low.vertices[:, 1].min() < ankle - 0.03
+    for at, wider in ((ankle, False), (None, True)):
+        v = wrap_leg_panels(low, np.asarray(body.vertices), crotch, knee_y=knee, ankle_y=at).vertices
+        right = v[:, 0] < 0
+        spread = lambda lo, hi: np.ptp(v[right & (v[:, 1] >= lo) & (v[:, 1] < hi)][:, 2])  # front to back, m
+        assert bool(spread(v[:, 1].min(), ankle - 0.01) > spread(ankle, ankle + 0.02) + 0.01) == wider
     tee = mesh_pattern(library_patterns["tshirt"], edge_cm=3.0)
     assert wrap_leg_panels(tee, np.asarray(body.vertices), crotch, knee_y=knee) is tee
 
@@ -473,7 +484,7 @@ def test_the_knot_gate_fails_cloth_folded_through_itself_and_passes_touching_lay
     assert classify(knotted, config) is FailureReason.KNOT and "knot" in describe(knotted, config, FailureReason.KNOT)
 
 
-def test_the_stretch_gate_gives_the_cloth_round_a_junction_its_own_bound(draped_tee):
+def test_the_stretch_gate_gives_the_cloth_round_a_corner_its_own_bound(draped_tee):
     from dataclasses import replace
 
     from dresscode.drape.quality import FailureReason, classify, describe, edge_stretch
@@ -481,8 +492,13 @@ def test_the_stretch_gate_gives_the_cloth_round_a_junction_its_own_bound(draped_
     g, config, s = draped_tee.garment, draped_tee.config, draped_tee.stats
     zone = g.junction_edges(config.edge_cm)
     size = np.bincount(g.weld, minlength=g.particle_count)
-    corners = np.nonzero(size[g.weld] > 2)[0]  # the tee's armpits and neck corners: 3+ panels meet
-    assert len(corners) and zone.any() and zone.mean() < 0.05  # the zones are a few rings, not the garment
+    junctions = np.nonzero(size[g.weld] > 2)[0]  # the tee's armpits and neck corners: 3+ panels meet
+    ends = np.unique(g.seam_pairs[g.seam_end])  # and the seams' ends: the hems of the side and underarm seams
+    corners = np.union1d(junctions, ends)
+    # the zones are a ring round each corner, not the garment (6 % of this coarse tee's edges, 2-3 % at 2 cm)
+    assert len(junctions) and len(np.setdiff1d(ends, junctions)) and zone.any() and zone.mean() < 0.1
+    for only in (junctions, np.setdiff1d(ends, junctions)):  # both kinds of corner have their zone
+        assert np.isin(g.edges[zone], only).any()
     mid = 0.5 * (g.rest[g.edges[zone, 0]] + g.rest[g.edges[zone, 1]])
     panel = g.vertex_panel[g.edges[zone, 0]]
     near = [np.linalg.norm(g.rest[corners[g.vertex_panel[corners] == k]] - m, axis=1).min() for m, k in zip(mid, panel)]
