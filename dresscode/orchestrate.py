@@ -52,13 +52,25 @@ def prefect_defaults() -> None:
     os.environ.setdefault("PREFECT_RESULTS_PERSIST_BY_DEFAULT", "false")
 
 
-def load_flow(name: str) -> Callable[..., Any]:
-    """The Prefect flow registered as ``name`` (its module imported now, with the defaults set first)."""
+# the flows that fan out over a Ray cluster with ``--ray`` (prefect-ray's RayTaskRunner; dresscode_flows.scale)
+RAY_FLOWS = frozenset({"generate", "library", "drape"})
+
+
+def load_flow(name: str, *, ray: str | None = None) -> Callable[..., Any]:
+    """The Prefect flow registered as ``name`` (its module imported now, with the defaults set first).
+
+    ``ray``: a Ray address ("auto" or HOST:PORT, ray://HOST:PORT): the flow's tasks then run on that
+    cluster (joined now; one clear error when none answers)."""
     if name not in FLOWS:
         raise KeyError(f"no flow named {name!r} (known: {', '.join(sorted(FLOWS))})")
     module, attr = FLOWS[name].split(":")
     prefect_defaults()
-    return getattr(importlib.import_module(module), attr)
+    flow = getattr(importlib.import_module(module), attr)
+    if ray is None:
+        return flow
+    if name not in RAY_FLOWS:
+        raise ValueError(f"the {name} flow does not run on Ray (those that do: {', '.join(sorted(RAY_FLOWS))})")
+    return importlib.import_module("dresscode_flows.scale").on_ray(flow, ray)
 
 
 # The local API server's process: its own session (a Ctrl-C at the terminal interrupts the command,
@@ -175,19 +187,24 @@ def _plain(value: Any) -> Any:
 
 
 def run(flow: str, local: Callable[..., T], /, *args: Any, orchestrator: bool = True, unit: str | None = None,
-        reported: tuple[type[BaseException], ...] | None = None, **kwargs: Any) -> T:
+        reported: tuple[type[BaseException], ...] | None = None, ray: str | None = None, **kwargs: Any) -> T:
     """``local(*args, **kwargs)`` in this process, or the flow ``flow`` with the same arguments.
 
     ``unit``: in-process only, show a progress bar counting this unit; ``local`` then takes a
     ``progress`` callback (flows draw their own bars from their task futures). ``reported``: the
     exception types the caller reports itself in one line, Prefect's console leaves them out (default:
-    what the ``dresscode`` command reports: ``dresscode.errors.REPORTED``)."""
+    what the ``dresscode`` command reports: ``dresscode.errors.REPORTED``). ``ray``: a Ray address, the
+    flow's tasks run on that cluster (see :func:`load_flow`); it needs the orchestrator."""
+    if ray is not None and not orchestrator:
+        from dresscode.errors import DressCodeError
+
+        raise DressCodeError("--ray runs the flow's tasks on a Ray cluster through Prefect: drop --no-orchestrator")
     args = tuple(_plain(a) for a in args)
     kwargs = {k: _plain(v) for k, v in kwargs.items()}
     if orchestrator:
         from dresscode.errors import REPORTED
 
-        flow_fn = load_flow(flow)
+        flow_fn = load_flow(flow, ray=ray)
         with _local_api(), _quiet_reported_errors(REPORTED if reported is None else reported):
             return flow_fn(*args, **kwargs)
     if unit is None:
@@ -198,7 +215,13 @@ def run(flow: str, local: Callable[..., T], /, *args: Any, orchestrator: bool = 
         return local(*args, progress=bar.update, **kwargs)
 
 
-def add_orchestrator_option(parser) -> None:
-    """The ``--no-orchestrator`` flag every command that runs a flow takes (read by :func:`run`'s callers)."""
+def add_orchestrator_option(parser, *, ray: bool = False) -> None:
+    """The ``--no-orchestrator`` flag every command that runs a flow takes (read by :func:`run`'s callers);
+    ``ray``: also ``--ray auto|ADDRESS`` (for the flows of RAY_FLOWS; the caller passes ``args.ray`` on)."""
     parser.add_argument("--no-orchestrator", action="store_true",
                         help="run in this process without Prefect (same outputs, no flow-run records)")
+    if ray:
+        parser.add_argument("--ray", metavar="auto|ADDRESS",
+                            help="run the tasks on a Ray cluster through prefect-ray: 'auto' (the cluster on this "
+                                 "host or $RAY_ADDRESS) or its address (HOST:6379, ray://HOST:10001); needs the "
+                                 "ray extra. The outputs are the same as without it")

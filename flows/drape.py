@@ -1,4 +1,9 @@
-"""The drape flow: plan -> one GPU-tagged task per garment (cached, isolated) -> manifest -> artifact."""
+"""The drape flow: plan -> one GPU-tagged task per garment (cached, isolated) -> manifest -> artifact.
+
+Locally one garment at a time (a drape keeps the cores busy); on Ray (``dresscode_flows.scale.on_ray``)
+every garment is a Ray task asking for one GPU, or one CPU on a cluster without GPUs or with
+``device="cpu"``: one drape per core.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +15,7 @@ from tqdm.auto import tqdm
 
 from dresscode.drape.config import DrapeConfig
 from dresscode_flows.artifacts import publish_drape
+from dresscode_flows.scale import absolute, resources, running_on_ray
 from dresscode_tasks import drape as t
 
 
@@ -20,8 +26,11 @@ def drape_flow(source: str, out: str, config: DrapeConfig | None = None, body: s
     """Drape a pattern file, a dataset or the library into ``out``; one garment's failure is a row."""
     config = config or DrapeConfig()
     started = time.time()
+    if running_on_ray():  # the tasks run in other processes, maybe on other hosts: no relative paths
+        source, out, body = absolute(source), absolute(out), absolute(body)
     items = t.plan_drape(source, out, per_category, seed, limit)
-    futures = t.drape_garment.map(items, unmapped(config), unmapped(body), unmapped(device), unmapped(force))
+    with resources(t.drape_garment, gpu=False if device == "cpu" else None):
+        futures = t.drape_garment.map(items, unmapped(config), unmapped(body), unmapped(device), unmapped(force))
     rows = []
     with tqdm(total=len(items), unit="garment", desc="drape", disable=not show_progress) as bar:
         for item, fut in zip(items, futures):

@@ -68,6 +68,28 @@ def chunk_task(cuda: bool):
     return generate_chunk_gpu if cuda else generate_chunk
 
 
+def _here(device: str) -> str:
+    """The device of a chunk run in a Ray worker: Ray gives the task its GPU as cuda:0 (CUDA_VISIBLE_DEVICES)."""
+    return "cuda" if device.startswith("cuda") else device
+
+
+@task(name="generate-chunk", tags=["generate"], retries=2, retry_delay_seconds=[5, 30], retry_condition_fn=_retry,
+      cache_key_fn=_chunk_cache_key, persist_result=True)
+def generate_chunk_here(out: str, index: int) -> dict:
+    """Generate chunk ``index`` in this process (a Ray worker keeps its model between chunks)."""
+    plan = load_plan(out)
+    device = _here(plan.devices[plan.worker_of(index)])
+    return _workers(plan.model, (device,), plan.config.threads)[0].run(plan.chunks[index], plan.out, plan.config)
+
+
+generate_chunk_here_gpu = generate_chunk_here.with_options(tags=["generate", "gpu"])
+
+
+def ray_chunk_task(cuda: bool):
+    """The chunk task of a run on Ray, tagged "gpu" when the run's devices are CUDA devices."""
+    return generate_chunk_here_gpu if cuda else generate_chunk_here
+
+
 @task(name="assemble-library", tags=["generate"])
 def assemble(out: str, results: list[dict], failures: list[dict], seconds: float) -> dict:
     """OUT/manifest.parquet, OUT/summary.json and OUT/contact_sheet.png from the finished chunks."""

@@ -42,6 +42,26 @@ def make_garment(item: dict, out: str, config: GarmentConfig, workers: int, mode
     return pool.submit(library._make_in_worker, library.LibraryItem(**item), out).result()
 
 
+@kept_for_the_process()
+def _maker(model: str | None, texture_model: str | None, body: str | None, config: GarmentConfig):
+    """The models of this process (a Ray worker's), loaded once and kept between garments."""
+    import torch
+
+    from dresscode.garment.make import GarmentMaker
+
+    torch.set_num_threads(1)  # one garment per core, as in the worker processes of library._pool
+    return GarmentMaker.load(model=model, texture_model=texture_model, body=body, config=config)
+
+
+@task(name="make-garment", tags=["library", "gpu"], retries=1, retry_delay_seconds=[5],
+      retry_condition_fn=retry_transient, cache_key_fn=_garment_key, persist_result=True)
+def make_garment_here(item: dict, out: str, config: GarmentConfig, workers: int, model: str | None,
+                      texture_model: str | None, body: str | None) -> dict:
+    """``make_garment`` in this process (a Ray worker, which keeps its models): the same row and files."""
+    maker = _maker(model, texture_model, body, config)
+    return library.make_item(library.LibraryItem(**item), out, maker)
+
+
 @task(name="finish-library", tags=["library"])
 def finish_library(out: str, rows: list[dict], seconds: float) -> dict:
     """OUT/manifest.parquet, summary.json and the gallery index.html."""

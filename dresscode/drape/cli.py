@@ -41,7 +41,7 @@ def cmd_drape(args: argparse.Namespace) -> int:
 
     summary = run("drape", drape_batch, source, args.out, _config(args), body=args.body, device=args.device,
                   per_category=args.per_category, seed=args.seed, limit=args.limit, force=args.force,
-                  orchestrator=not args.no_orchestrator, unit="garment")
+                  orchestrator=not args.no_orchestrator, unit="garment", ray=getattr(args, "ray", None))
     _report(summary, Path(args.out))
     return 0 if summary["ok"] == summary["garments"] else 1
 
@@ -82,6 +82,6 @@ def add_drape_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="library sampling seed (default 0)")
     p.add_argument("--limit", type=int, help="drape at most this many garments")
     p.add_argument("--force", action="store_true", help="re-drape garments that have a matching stats.json")
-    add_orchestrator_option(p)
+    add_orchestrator_option(p, ray=True)
     p.set_defaults(func=cmd_drape)
     return p

@@ -1,7 +1,7 @@
 """``dresscode generate``: bulk garments, or mass generation of sewing patterns, from a prompts file.
 
     dresscode generate PROMPTS_FILE --out DIR [--count N] [--seed S] [--workers N] [--stages ...]
-                       [--model DIR] [--texture-model DIR] [--body OBJ] [--no-orchestrator]
+                       [--model DIR] [--texture-model DIR] [--body OBJ] [--no-orchestrator | --ray auto|ADDRESS]
 
 PROMPTS_FILE: one prompt a line, or JSONL ``{"prompt": ..., "count": ...}``; ``--prompt TEXT``
 (repeatable) instead writes DIR/prompts.jsonl and uses that. By default every garment gets every
@@ -79,7 +79,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     from dresscode.generate.library import generate_library
 
     summary = run("generate", generate_library, prompts, args.out, config, model=model,
-                  orchestrator=not args.no_orchestrator, unit="garment")
+                  orchestrator=not args.no_orchestrator, unit="garment", ray=getattr(args, "ray", None))
     _report(summary)
     return 1 if summary["failed_chunks"] or summary["missing_chunks"] else 0
 
@@ -115,7 +115,7 @@ def _garments(args: argparse.Namespace, prompts: Path, model: Path, stages: tupl
     config = garment_config(args, stages)
     s = run("library", build_library, prompts, args.out, config, count=args.count, seed=args.seed,
             workers=args.workers, model=str(model), texture_model=args.texture_model, body=args.body,
-            orchestrator=not args.no_orchestrator, unit="garment")
+            orchestrator=not args.no_orchestrator, unit="garment", ray=getattr(args, "ray", None))
     print(f"library: {s['library']}  ({s['ok']}/{s['garments']} garments with every stage ok, {s['reused']} reused, "
           f"{s['attempts_mean']} attempts each; {s['garments_per_hour'] or 'n/a'} garments/hour)")
     for stage, n in s["failed_by_stage"].items():
@@ -179,6 +179,6 @@ def add_generate_parser(subparsers) -> argparse.ArgumentParser:
                    "(default 384)")
     p.add_argument("--body", metavar="OBJ", help="with drape: body OBJ in metres (default: the parametric body)")
     p.add_argument("--no-fit", action="store_true", help=FIT_HELP)
-    add_orchestrator_option(p)
+    add_orchestrator_option(p, ray=True)
     p.set_defaults(func=cmd_generate)
     return p
