@@ -2,7 +2,7 @@
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
-STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml setup.py requirements-render.txt infra/system-deps.sh | cksum | cut -d' ' -f1)
+STAMP  := $(VENV)/.installed-$(shell cat Makefile pyproject.toml setup.py requirements-render.txt infra/system-deps.sh | cksum | cut -d' ' -f1)
 DEMO   := out/demo
 
 .PHONY: demo test test-long setup bench clean
@@ -18,13 +18,13 @@ setup: $(STAMP)
 # dresscode/render/compat.py before pyrender is imported.
 # Last, the gallery's 3D viewer (@google/model-viewer, three.js inside) from npm into the venv, where
 # dresscode/gallery/viewer.py finds it; without npm the gallery is written without 3D views.
-$(STAMP): pyproject.toml setup.py requirements-render.txt infra/system-deps.sh
+$(STAMP): Makefile pyproject.toml setup.py requirements-render.txt infra/system-deps.sh
 	bash infra/system-deps.sh || echo "warning: headless GL libraries missing; rendering will not work"
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q torch==2.13.0 || $(BIN)/python -m pip install -q torch
 	$(BIN)/python -c "import torch; print('torch==' + torch.__version__.split('+')[0])" > $(VENV)/constraints.txt
-	$(BIN)/python -m pip install -q -c $(VENV)/constraints.txt -e ".[dev]"
+	$(BIN)/python -m pip install -q -c $(VENV)/constraints.txt -e ".[dev,ray]"
 	$(BIN)/python -m pip install -q -c $(VENV)/constraints.txt -r requirements-render.txt
 	$(BIN)/python -m pip install -q --no-deps pyrender==0.1.45
 	if command -v npm >/dev/null; then \
@@ -36,7 +36,7 @@ demo: $(STAMP)
 	$(BIN)/dresscode generate docs/examples/prompts.txt --out $(DEMO) --workers 2
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n 2 --timeout 900
+	$(BIN)/python -m pytest -q -n 2 --dist loadgroup --timeout 900
 
 test-long: $(STAMP)
 	$(BIN)/python -m pytest -q -n 2 --timeout 1800 -m long

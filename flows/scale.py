@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import socket
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -39,11 +40,27 @@ def connect(address: str) -> None:
     ray = _ray()
     if ray.is_initialized():
         return
+    _probe(address)
     try:
         ray.init(address=address, namespace="prefect", log_to_driver=False, logging_level="WARNING")
     except (ConnectionError, RuntimeError, ValueError) as err:
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         raise DressCodeError(f"--ray {address}: no Ray cluster answered ({first}); start one with "
+                             "'ray start --head' or give its address") from None
+
+
+def _probe(address: str) -> None:
+    """A HOST:PORT (or ray://HOST:PORT) that accepts no connection is refused now (ray.init would retry for
+    minutes)."""
+    if address == "auto":
+        return
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    if not host or not port.isdigit():
+        raise DressCodeError(f"--ray {address}: not a Ray address (auto, HOST:PORT or ray://HOST:PORT)")
+    try:
+        socket.create_connection((host, int(port)), timeout=5).close()
+    except OSError as err:
+        raise DressCodeError(f"--ray {address}: no Ray cluster answered ({err.strerror or err}); start one with "
                              "'ray start --head' or give its address") from None
 
 
