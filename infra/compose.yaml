@@ -1,7 +1,11 @@
-# The DressCode stack: a Prefect server on PostgreSQL, a CPU worker (cpu-pool), a GPU worker (gpu-pool) and a
-# Ray cluster (a head and workers), all sharing one data volume at /data. infra/README.md walks through it.
+# The DressCode stack: a Prefect server on PostgreSQL, a CPU worker (pool "cpu"), a GPU worker (pool "gpu") and a
+# Ray cluster (a head and workers), all sharing one data volume at /app/out (the deployments' outputs, relative to
+# the repository at /app). infra/README.md walks through it.
 #
+#   ray get-auth-token --generate && cp ~/.ray/auth_token infra/ray_auth_token   # the Ray cluster's token, once
 #   docker compose -f infra/compose.yaml up -d --build
+#   docker compose -f infra/compose.yaml exec cpu-worker infra/create-pools
+#   docker compose -f infra/compose.yaml exec cpu-worker prefect --no-prompt deploy --all --prefect-file infra/prefect.yaml
 #   docker compose -f infra/compose.yaml up -d --scale ray-worker=4      # more Ray workers
 #   export PREFECT_API_URL=http://localhost:4200/api
 #
@@ -12,9 +16,13 @@ x-cpu-image: &cpu-image
   image: dresscode-worker-cpu:latest
   build: {context: .., dockerfile: infra/worker-cpu.Dockerfile}
 
+x-ray-env: &ray-env
+  RAY_AUTH_TOKEN_PATH: /run/secrets/ray_auth_token   # the one token of the cluster and its clients
+
 x-worker-env: &worker-env
+  <<: *ray-env
   PREFECT_API_URL: http://prefect-server:4200/api
-  RAY_ADDRESS: ray://ray-head:10001        # what ray.init() (or prefect-ray's RayTaskRunner) on a worker joins
+  RAY_ADDRESS: ray://ray-head:10001        # what the *-ray deployments (prefect-ray's RayTaskRunner) join
 
 services:
   postgres:
@@ -47,10 +55,11 @@ services:
 
   cpu-worker:
     <<: *cpu-image
-    command: prefect worker start --pool cpu-pool --type process
+    command: prefect worker start --pool cpu --type process
     environment:
       <<: *worker-env
-    volumes: [data:/data]
+    volumes: [data:/app/out]
+    secrets: [ray_auth_token]
     depends_on:
       prefect-server: {condition: service_healthy}
     restart: unless-stopped
@@ -58,10 +67,11 @@ services:
   gpu-worker:
     image: dresscode-worker-gpu:latest
     build: {context: .., dockerfile: infra/worker-gpu.Dockerfile}
-    command: prefect worker start --pool gpu-pool --type process
+    command: prefect worker start --pool gpu --type process
     environment:
       <<: *worker-env
-    volumes: [data:/data]
+    volumes: [data:/app/out]
+    secrets: [ray_auth_token]
     shm_size: 8gb                            # DataLoader workers and DDP pass tensors through /dev/shm
     deploy:
       resources:
@@ -77,15 +87,23 @@ services:
   ray-head:
     <<: *cpu-image
     command: ray start --head --block --port=6379 --ray-client-server-port=10001 --dashboard-host=0.0.0.0
+    environment:
+      <<: *ray-env
+      PREFECT_API_URL: http://prefect-server:4200/api   # Ray's tasks report their task runs to the server
     ports: ["8265:8265"]                      # the Ray dashboard
-    volumes: [data:/data]
+    volumes: [data:/app/out]
+    secrets: [ray_auth_token]
     shm_size: 2gb                            # Ray's object store lives in /dev/shm
     restart: unless-stopped
 
   ray-worker:
     <<: *cpu-image
     command: ray start --address=ray-head:6379 --block
-    volumes: [data:/data]
+    environment:
+      <<: *ray-env
+      PREFECT_API_URL: http://prefect-server:4200/api
+    volumes: [data:/app/out]
+    secrets: [ray_auth_token]
     shm_size: 2gb
     deploy:
       replicas: 2
@@ -95,3 +113,6 @@ services:
 volumes:
   pgdata: {}
   data: {}
+
+secrets:
+  ray_auth_token: {file: ./ray_auth_token}   # infra/ray_auth_token (ignored by git): see the top of this file

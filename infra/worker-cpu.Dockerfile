@@ -29,4 +29,4 @@ RUN pip install -c /etc/torch-constraint.txt -e ".[ray]" \
  && pip install -c /etc/torch-constraint.txt -r requirements-render.txt \
  && pip install --no-deps pyrender==0.1.45
 
-CMD ["prefect", "worker", "start", "--pool", "cpu-pool", "--type", "process"]
+CMD ["prefect", "worker", "start", "--pool", "cpu", "--type", "process"]
