@@ -458,6 +458,33 @@ def garments(page: Page) -> None:
     page.add(*table(header, [garment_row(page, path, r) for path, r in reports]))
 
 
+def ray_scale(page: Page) -> None:
+    reports = [(path, load(path)) for path in bench_files("scale-*.json")]
+    if not reports:
+        return
+    page.add(
+        "## Scale-out on Ray",
+        "",
+        "`benchmarks/scale.py`: the same bulk drape (library garments, default settings, CPU) through the drape "
+        "flow on its local runner (one garment at a time) and on a local Ray cluster through prefect-ray's "
+        "RayTaskRunner (one task per CPU slot), in one run. Overhead per task: (wall seconds x slots - the drape "
+        "seconds the garments report) / garments. Ratio: garments/hour on Ray over the local runner's.",
+        "",
+    )
+    rows = []
+    for path, r in reports:
+        src = page.cite(path)
+        machine = f"{r['machine']['cpus']}-core {r['machine']['processor']}"
+        for name in ("local", "ray"):
+            m = r[name]
+            rows.append([machine, name, str(m["slots"]), str(m["garments"]), num(m["wall_s"]),
+                         num(m["garments_per_hour"]), num(m["drape_s_mean"]), num(m["overhead_per_task_s"]),
+                         num(r["ray_over_local_garments_per_hour"]) if name == "ray" else "1",
+                         "yes" if r["same_manifest"] else "no", src])
+    page.add(*table(["machine", "runner", "slots", "garments", "wall s", "garments/hour", "drape s / garment",
+                     "overhead s / task", "ratio", "same manifest", "source"], rows))
+
+
 # ---------------------------------------------------------------- other measurements
 
 
@@ -509,7 +536,7 @@ def build() -> str:
         "",
     )
     for section in (sewinggpt_model, sewinggpt_heldout, sewinggpt_speed, sewinggpt_mfu, texture_model,
-                    texture_quality, texture_speed, texture_checkpoints, drape, generated_drapes, garments, other,
+                    texture_quality, texture_speed, texture_checkpoints, drape, generated_drapes, garments, ray_scale, other,
                     not_tabulated):
         section(page)
     return page.text()

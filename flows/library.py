@@ -29,7 +29,8 @@ def library_flow(prompts: str, out: str, config: GarmentConfig | None = None, co
     ray = running_on_ray()
     if ray:  # the garments are made in other processes, maybe on other hosts: no relative paths
         prompts, out, body = absolute(prompts), absolute(out), absolute(body)
-        model, texture_model = absolute(model), texture_model if texture_model == "procedural" else absolute(texture_model)
+        model = absolute(model)
+        texture_model = texture_model if texture_model == "procedural" else absolute(texture_model)
     items = t.plan_library(prompts, count, seed)
     make = t.make_garment_here if ray else t.make_garment
     with resources(make):
