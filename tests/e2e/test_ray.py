@@ -11,10 +11,12 @@ address given to the command line is refused in one line.
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -48,9 +50,12 @@ def cluster(tmp_path_factory):
     env["RAY_AUTH_TOKEN_PATH"] = str(root / ".ray" / "auth_token")
     port = _free_port()
     log = open(root / "ray.log", "w")
+    # Ray's session folder holds AF_UNIX sockets, whose paths may not pass 107 bytes: under pytest's
+    # per-worker temp folders (pytest-of-USER/pytest-N/popen-gwK/...) they did, so a short one of its own
+    temp = tempfile.mkdtemp(prefix="ray-", dir="/tmp" if os.path.isdir("/tmp") else None)
     head = subprocess.Popen([str(BIN / "ray"), "start", "--head", "--block", "--num-cpus", "2", "--num-gpus", "0",
                              "--port", str(port), "--node-ip-address", "127.0.0.1", "--include-dashboard", "false",
-                             "--temp-dir", str(root / "t"), "--disable-usage-stats"],
+                             "--temp-dir", temp, "--disable-usage-stats"],
                             env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     saved = {k: os.environ.get(k) for k in ("RAY_AUTH_TOKEN_PATH", "OMP_NUM_THREADS")}
     os.environ.update(RAY_AUTH_TOKEN_PATH=env["RAY_AUTH_TOKEN_PATH"])
@@ -65,13 +70,15 @@ def cluster(tmp_path_factory):
 
         if ray.is_initialized():
             ray.shutdown()
-        os.killpg(head.pid, signal.SIGTERM)  # --block: the head stops its own processes on SIGTERM
-        try:
-            head.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            os.killpg(head.pid, signal.SIGKILL)
-            head.wait()
+        if head.poll() is None:
+            os.killpg(head.pid, signal.SIGTERM)  # --block: the head stops its own processes on SIGTERM
+            try:
+                head.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                os.killpg(head.pid, signal.SIGKILL)
+                head.wait()
         log.close()
+        shutil.rmtree(temp, ignore_errors=True)
         for key, value in saved.items():
             if value is None:
                 os.environ.pop(key, None)
