@@ -38,19 +38,24 @@ import pyarrow.parquet as pq
 BIN = Path(sys.executable).parent
 
 
-def _free_port() -> int:
+def free_port() -> int:
+    """A TCP port free on 127.0.0.1 now."""
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
         return probe.getsockname()[1]
 
 
 def start_cluster(root: Path, cpus: int) -> tuple[subprocess.Popen, str]:
-    """``ray start --head --block`` on 127.0.0.1 with ``cpus`` CPU slots and its own token; (process, address)."""
+    """``ray start --head --block`` on 127.0.0.1 with ``cpus`` CPU slots and its own token; (process, address).
+
+    Everything it writes stays under ``root`` (the token, ray.log, Ray's session folder). That folder
+    holds AF_UNIX sockets, whose paths may not pass 107 bytes: keep ``root`` short (under /tmp, not under
+    pytest's per-worker temp folders). Sets $RAY_AUTH_TOKEN_PATH in this process so that it can join."""
     env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "OMP_NUM_THREADS": "1"}
     subprocess.run([str(BIN / "ray"), "get-auth-token", "--generate"], env={**env, "HOME": str(root)},
                    capture_output=True, check=True, timeout=60)
     os.environ["RAY_AUTH_TOKEN_PATH"] = env["RAY_AUTH_TOKEN_PATH"] = str(root / ".ray" / "auth_token")
-    port, log = _free_port(), root / "ray.log"
+    port, log = free_port(), root / "ray.log"
     head = subprocess.Popen([str(BIN / "ray"), "start", "--head", "--block", "--num-cpus", str(cpus), "--num-gpus",
                              "0", "--port", str(port), "--node-ip-address", "127.0.0.1", "--include-dashboard",
                              "false", "--temp-dir", str(root / "t"), "--disable-usage-stats"],
@@ -68,7 +73,9 @@ def stop_cluster(head: subprocess.Popen) -> None:
 
     if ray.is_initialized():
         ray.shutdown()
-    os.killpg(head.pid, signal.SIGTERM)
+    if head.poll() is not None:  # it stopped on its own (or never started)
+        return
+    os.killpg(head.pid, signal.SIGTERM)  # --block: the head stops its own processes on SIGTERM
     try:
         head.wait(timeout=30)
     except subprocess.TimeoutExpired:

@@ -12,17 +12,15 @@ from __future__ import annotations
 
 import os
 import shutil
-import signal
-import socket
 import subprocess
 import sys
 import tempfile
-import time
-from dataclasses import replace
 from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
+
+from benchmarks.scale import free_port, start_cluster, stop_cluster
 
 pytest.importorskip("prefect_ray", reason="the ray extra is not installed (pip install -e '.[ray]')")
 pytestmark = pytest.mark.xdist_group("ray-cluster")  # one cluster: every test of this module on one xdist worker
@@ -32,58 +30,25 @@ BIN = Path(sys.executable).parent
 MODEL = str(REPO / "models" / "sewinggpt-small")
 
 
-def _free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
-def cluster(tmp_path_factory):
-    """A 2-CPU Ray cluster on 127.0.0.1; its address (this process joins it with the cluster's token)."""
-    root = tmp_path_factory.mktemp("ray")
-    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "OMP_NUM_THREADS": "1"}
-    # the cluster's own token (written under a HOME of its own; the workers keep the real HOME and its caches)
-    token = subprocess.run([str(BIN / "ray"), "get-auth-token", "--generate"], env={**env, "HOME": str(root)},
-                           capture_output=True, text=True, timeout=60)
-    assert token.returncode == 0, token.stderr
-    env["RAY_AUTH_TOKEN_PATH"] = str(root / ".ray" / "auth_token")
-    port = _free_port()
-    log = open(root / "ray.log", "w")
-    # Ray's session folder holds AF_UNIX sockets, whose paths may not pass 107 bytes: under pytest's
-    # per-worker temp folders (pytest-of-USER/pytest-N/popen-gwK/...) they did, so a short one of its own
-    temp = tempfile.mkdtemp(prefix="ray-", dir="/tmp" if os.path.isdir("/tmp") else None)
-    head = subprocess.Popen([str(BIN / "ray"), "start", "--head", "--block", "--num-cpus", "2", "--num-gpus", "0",
-                             "--port", str(port), "--node-ip-address", "127.0.0.1", "--include-dashboard", "false",
-                             "--temp-dir", temp, "--disable-usage-stats"],
-                            env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-    saved = {k: os.environ.get(k) for k in ("RAY_AUTH_TOKEN_PATH", "OMP_NUM_THREADS")}
-    os.environ.update(RAY_AUTH_TOKEN_PATH=env["RAY_AUTH_TOKEN_PATH"])
+def cluster():
+    """A 2-CPU Ray cluster on 127.0.0.1 (``benchmarks.scale.start_cluster``); its address (this process joins
+    it with the cluster's token)."""
+    saved = os.environ.get("RAY_AUTH_TOKEN_PATH")
+    # a short folder of its own: under pytest-xdist's per-worker temp paths Ray's socket paths passed 107 bytes
+    root = Path(tempfile.mkdtemp(prefix="ray-", dir="/tmp" if os.path.isdir("/tmp") else None))
+    head = None
     try:
-        deadline = time.monotonic() + 180
-        while "Ray runtime started" not in (root / "ray.log").read_text():
-            assert head.poll() is None and time.monotonic() < deadline, (root / "ray.log").read_text()[-3000:]
-            time.sleep(0.5)
-        yield {"address": f"127.0.0.1:{port}", "env": env}
+        head, address = start_cluster(root, 2)
+        yield {"address": address}
     finally:
-        import ray
-
-        if ray.is_initialized():
-            ray.shutdown()
-        if head.poll() is None:
-            os.killpg(head.pid, signal.SIGTERM)  # --block: the head stops its own processes on SIGTERM
-            try:
-                head.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                os.killpg(head.pid, signal.SIGKILL)
-                head.wait()
-        log.close()
-        shutil.rmtree(temp, ignore_errors=True)
-        for key, value in saved.items():
-            if value is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = value
+        if head is not None:
+            stop_cluster(head)
+        shutil.rmtree(root, ignore_errors=True)
+        if saved is None:
+            os.environ.pop("RAY_AUTH_TOKEN_PATH", None)
+        else:
+            os.environ["RAY_AUTH_TOKEN_PATH"] = saved
 
 
 @pytest.fixture(scope="module")
@@ -103,7 +68,7 @@ def _rows(table_path: Path, drop: tuple[str, ...], root: Path | None = None) -> 
 
 def test_the_command_line_refuses_a_bad_address_in_one_line(tmp_path):
     done = subprocess.run([sys.executable, "-m", "dresscode.cli", "drape", "library", "--limit", "1", "--out",
-                           str(tmp_path / "x"), "--ray", f"127.0.0.1:{_free_port()}"],
+                           str(tmp_path / "x"), "--ray", f"127.0.0.1:{free_port()}"],
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
     assert "--ray 127.0.0.1:" in done.stderr and "no Ray cluster answered" in done.stderr
